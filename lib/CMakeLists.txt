@@ -1,0 +1,29 @@
+# hand::core — one static library built from module folders. Each module is an object
+# library that sees only the third-party headers it wraps, so that e.g. editing io never
+# recompiles CGAL code, and CGAL/VTK never leak into public headers.
+add_library(mrihand_core STATIC)
+add_library(hand::core ALIAS mrihand_core)
+target_include_directories(mrihand_core PUBLIC
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/include>)
+target_link_libraries(mrihand_core PUBLIC Eigen3::Eigen Threads::Threads)
+
+configure_file(${PROJECT_SOURCE_DIR}/include/hand/core/config.h.in
+               ${PROJECT_BINARY_DIR}/include/hand/core/config.h @ONLY)
+
+# hand_module(NAME DEPS ...): lib/NAME/*.cpp as an object library linked into hand_core.
+function(hand_module name)
+  cmake_parse_arguments(M "" "" "DEPS" ${ARGN})
+  file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${name}/*.cpp)
+  add_library(hand_mod_${name} OBJECT ${srcs})
+  target_include_directories(hand_mod_${name} PRIVATE
+    ${PROJECT_SOURCE_DIR}/include ${PROJECT_BINARY_DIR}/include)
+  target_link_libraries(hand_mod_${name} PRIVATE Eigen3::Eigen ${M_DEPS})
+  hand_warnings(hand_mod_${name})
+  target_sources(mrihand_core PRIVATE $<TARGET_OBJECTS:hand_mod_${name}>)
+  target_link_libraries(mrihand_core PRIVATE ${M_DEPS})
+endfunction()
+
+hand_module(core DEPS nlohmann_json::nlohmann_json TBB::tbb)
+hand_module(io DEPS nlohmann_json::nlohmann_json hand_nifti ZLIB::ZLIB OpenMeshCore
+  PkgConfig::OIIO VTK::CommonCore VTK::CommonDataModel VTK::IOImage VTK::IOXML VTK::IOLegacy)
+#hand_module(rig DEPS nlohmann_json::nlohmann_json)

@@ -1,0 +1,28 @@
+# One GoogleTest binary for all unit tests (linking VTK once), each test registered with
+# ctest by gtest_discover_tests; command-line tests are shell scripts under tests/cli.
+include(GoogleTest)
+file(GLOB_RECURSE unit_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp)
+add_executable(hand_tests ${unit_srcs})
+target_link_libraries(hand_tests PRIVATE hand::core GTest::gtest GTest::gtest_main
+  nlohmann_json::nlohmann_json ZLIB::ZLIB)
+target_include_directories(hand_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/unit)
+target_compile_definitions(hand_tests PRIVATE
+  HAND_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
+  HAND_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+hand_warnings(hand_tests)
+gtest_discover_tests(hand_tests DISCOVERY_TIMEOUT 60
+  PROPERTIES ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share")
+
+# Command-line tests: tests/cli/NAME.sh BIN_DIR WORK_DIR SOURCE_DIR
+file(GLOB cli_tests CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/cli/*.sh)
+foreach(script ${cli_tests})
+  get_filename_component(name ${script} NAME_WE)
+  if(name STREQUAL "common")
+    continue()
+  endif()
+  add_test(NAME cli.${name}
+    COMMAND bash ${script} ${PROJECT_BINARY_DIR}/bin ${CMAKE_CURRENT_BINARY_DIR}/cli_work/${name}
+            ${PROJECT_SOURCE_DIR})
+  set_tests_properties(cli.${name} PROPERTIES ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share"
+    TIMEOUT 600)
+endforeach()
