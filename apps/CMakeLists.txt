@@ -1,1 +1,1 @@
-
+hand_add_tool(hinfo)

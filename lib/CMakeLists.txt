@@ -5,7 +5,7 @@ add_library(mrihand_core STATIC)
 add_library(hand::core ALIAS mrihand_core)
 target_include_directories(mrihand_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/include>)
-target_link_libraries(mrihand_core PUBLIC Eigen3::Eigen Threads::Threads)
+target_link_libraries(mrihand_core PUBLIC Eigen3::Eigen Threads::Threads nlohmann_json::nlohmann_json)
 
 configure_file(${PROJECT_SOURCE_DIR}/include/hand/core/config.h.in
                ${PROJECT_BINARY_DIR}/include/hand/core/config.h @ONLY)
@@ -24,6 +24,9 @@ function(hand_module name)
 endfunction()
 
 hand_module(core DEPS nlohmann_json::nlohmann_json TBB::tbb)
+hand_module(cli DEPS nlohmann_json::nlohmann_json CLI11::CLI11)
 hand_module(io DEPS nlohmann_json::nlohmann_json hand_nifti ZLIB::ZLIB OpenMeshCore
   PkgConfig::OIIO VTK::CommonCore VTK::CommonDataModel VTK::IOImage VTK::IOXML VTK::IOLegacy)
-#hand_module(rig DEPS nlohmann_json::nlohmann_json)
+hand_module(rig DEPS nlohmann_json::nlohmann_json)
+hand_module(mesh DEPS CGAL::CGAL)
+hand_module(tet DEPS hand_tetgen)

@@ -4,7 +4,8 @@ include(GoogleTest)
 file(GLOB_RECURSE unit_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*.cpp)
 add_executable(hand_tests ${unit_srcs})
 target_link_libraries(hand_tests PRIVATE hand::core GTest::gtest GTest::gtest_main
-  nlohmann_json::nlohmann_json ZLIB::ZLIB)
+  nlohmann_json::nlohmann_json ZLIB::ZLIB
+  PkgConfig::OIIO)  # volume tests write 16-bit TIFF slice stacks as fixtures
 target_include_directories(hand_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/unit)
 target_compile_definitions(hand_tests PRIVATE
   HAND_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
@@ -25,4 +26,14 @@ foreach(script ${cli_tests})
             ${PROJECT_SOURCE_DIR})
   set_tests_properties(cli.${name} PROPERTIES ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share"
     TIMEOUT 600)
+endforeach()
+
+# Benchmarks (scripts/bench.sh runs them; ctest does not).
+file(GLOB bench_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench/bench_*.cpp)
+foreach(src ${bench_srcs})
+  get_filename_component(name ${src} NAME_WE)
+  add_executable(hand_${name} ${src})
+  target_link_libraries(hand_${name} PRIVATE hand::core)
+  hand_warnings(hand_${name})
+  set_target_properties(hand_${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
 endforeach()

@@ -20,7 +20,14 @@ struct VolumeReadOptions {
 ///   .nrrd .nhdr    NRRD (space directions and origin honoured; LPS converted to RAS)
 ///   a folder or .tif/.tiff/.png  2D slices (sorted by name) through OpenImageIO, geometry
 ///                  from `options`; a single multi-page TIFF is a stack too
-/// Integer data types give VoxelKind::Label, floating types VoxelKind::Intensity.
+///                  Slices: pixel (column c, row r) of slice s is voxel (i, j, k) = (c, r, s);
+///                  row 0 is the top row, so j grows downwards in the picture; direction is the
+///                  identity. Names sort naturally (slice2 before slice10). All slices must have
+///                  the same size. Integer pixels keep their values (16-bit stays 0..65535);
+///                  colour becomes Rec. 709 luminance (then VoxelKind::Intensity); alpha is
+///                  ignored.
+/// Integer data types give VoxelKind::Label, floating types VoxelKind::Intensity (so an
+/// integer-typed MRI scan reads as Label; NIfTI integers scaled to non-integers: Intensity).
 /// Throws hand::Error naming the file and the problem (missing, empty, truncated, bad
 /// magic, unsupported type, NaN-free is not required: NaN voxels are kept).
 Volume read_volume(const std::string& path, const VolumeReadOptions& options = {});

@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# Benchmarks of the stages that exist: every case of every build/bench/hand_bench_* program,
+# run RUNS times (default 5) as separate processes; prints one table of medians.
+#   Usage: scripts/bench.sh [RUNS] [CASE-FILTER-REGEX]
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+build="${HAND_BUILD_DIR:-$here/build}"
+runs="${1:-5}"
+filter="${2:-.}"
+"$here/scripts/setup.sh" "$build" >/dev/null
+export HAND_SHARE="$here/share"
+raw="$(mktemp)"
+trap 'rm -f "$raw"' EXIT
+for prog in "$build"/bench/hand_bench_*; do
+  for c in $("$prog" --list | grep -E "$filter"); do
+    for ((r = 0; r < runs; r++)); do
+      "$prog" "$c" >> "$raw"
+    done
+  done
+done
+# Median seconds and median peak memory per (stage, size); the quality of the last run.
+python3 - "$raw" "$runs" <<'PY'
+import json, statistics, sys
+rows = {}
+for line in open(sys.argv[1]):
+    line = line.strip()
+    if not line.startswith("{"):
+        continue
+    r = json.loads(line)
+    rows.setdefault((r["stage"], r["size"]), []).append(r)
+print(f"machine: {__import__('os').cpu_count()} cores; medians of {sys.argv[2]} runs\n")
+hdr = ("stage", "size", "median s", "peak MB", "quality")
+table = [(s, z, f"{statistics.median(x['seconds'] for x in v):.3f}",
+          f"{statistics.median(x['peak_mb'] for x in v):.0f}", v[-1]["quality"])
+         for (s, z), v in rows.items()]
+w = [max(len(str(r[i])) for r in table + [hdr]) for i in range(5)]
+fmt = "  ".join("{:<%d}" % n for n in w)
+print(fmt.format(*hdr)); print(fmt.format(*("-" * n for n in w)))
+for r in table: print(fmt.format(*r))
+PY

@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# Set up mrihand on Debian 12: install the Debian packages that are missing, then configure
+# and build (Release, Ninja) into build/. Idempotent: a second run installs nothing and the
+# build is a no-op.  Usage: scripts/setup.sh [BUILD_DIR]   (env HAND_BUILD_TYPE=Debug etc.)
+set -euo pipefail
+here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+build="${1:-$here/build}"
+
+packages=(
+  build-essential cmake ninja-build pkg-config git zlib1g-dev
+  libcgal-dev libtet1.5-dev libvtk9-dev libceres-dev libopenmesh-dev libeigen3-dev
+  libflann-dev libopenimageio-dev openimageio-tools libsuitesparse-dev libtbb-dev
+  libcli11-dev nlohmann-json3-dev libgtest-dev libniftiio-dev
+  python3  # the command-line tests write corrupt fixtures and check JSON with it
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  echo "setup: installing ${missing[*]}"
+  sudo=""
+  if [ "$(id -u)" != 0 ]; then
+    command -v sudo >/dev/null || { echo "setup: need root (or sudo) to install packages" >&2; exit 1; }
+    sudo=sudo
+  fi
+  export DEBIAN_FRONTEND=noninteractive
+  $sudo apt-get update -qq
+  $sudo apt-get install -y --no-install-recommends "${missing[@]}"
+fi
+
+if [ ! -f "$build/build.ninja" ]; then
+  cmake -S "$here" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE="${HAND_BUILD_TYPE:-Release}"
+fi
+# Two compile jobs at most: CGAL translation units need over 1 GB each.
+ninja -C "$build" -j "${HAND_JOBS:-2}"
+echo "setup: tools are in $build/bin"

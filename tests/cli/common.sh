@@ -1,0 +1,50 @@
+# Shared helpers for the command-line tests: sourced by tests/cli/*.sh, which ctest runs as
+#   bash tests/cli/NAME.sh BIN_DIR WORK_DIR SOURCE_DIR
+set -uo pipefail
+BIN="$1"
+WORK="$2"
+SRC="$3"
+rm -rf "$WORK" && mkdir -p "$WORK" && cd "$WORK" || exit 1
+FAILED=0
+CHECKS=0
+
+fail() { echo "FAIL: $*"; FAILED=$((FAILED + 1)); }
+
+# expect CODE NEEDLE -- command...: exit code must be CODE and stdout+stderr contain NEEDLE.
+expect() {
+  local code="$1" needle="$2"
+  shift 3
+  CHECKS=$((CHECKS + 1))
+  local out rc
+  out="$("$@" 2>&1)"
+  rc=$?
+  if [ "$rc" != "$code" ]; then
+    fail "'$*' exited $rc, expected $code. Output:"
+    echo "$out" | head -20
+  elif [ -n "$needle" ] && ! grep -qF -- "$needle" <<<"$out"; then
+    fail "'$*' output lacks '$needle'. Output:"
+    echo "$out" | head -20
+  fi
+}
+
+# valid_json FILE: python3 parses it.
+valid_json() {
+  CHECKS=$((CHECKS + 1))
+  python3 -c 'import json,sys; json.load(open(sys.argv[1]))' "$1" 2>/dev/null || fail "$1 is not valid JSON"
+}
+
+# absent PATH...: no such file (and no staged temporary next to it).
+absent() {
+  for p in "$@"; do
+    CHECKS=$((CHECKS + 1))
+    [ -e "$p" ] && fail "$p exists but should not"
+    ls -a "$(dirname "$p")" 2>/dev/null | grep -q '^\.tmp-' && fail "staged temporary left in $(dirname "$p")"
+  done
+  return 0
+}
+
+finish() {
+  echo "$CHECKS checks, $FAILED failed"
+  [ "$FAILED" = 0 ]
+  exit $?
+}
