@@ -1,1 +1,2 @@
 hand_add_tool(hinfo)
+hand_add_tool(hphantom)

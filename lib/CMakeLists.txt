@@ -30,3 +30,4 @@ hand_module(io DEPS nlohmann_json::nlohmann_json hand_nifti ZLIB::ZLIB OpenMeshC
 hand_module(rig DEPS nlohmann_json::nlohmann_json)
 hand_module(mesh DEPS CGAL::CGAL)
 hand_module(tet DEPS hand_tetgen)
+hand_module(phantom DEPS TBB::tbb nlohmann_json::nlohmann_json)

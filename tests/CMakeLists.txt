@@ -37,3 +37,24 @@ foreach(src ${bench_srcs})
   hand_warnings(hand_${name})
   set_target_properties(hand_${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)
 endforeach()
+
+# Phantom-based tests: hphantom writes one small subject as a ctest fixture; the tests in
+# tests/phantom read it (and use the phantom module's private headers for unit checks).
+set(HAND_FIXTURE_SUBJECT ${CMAKE_CURRENT_BINARY_DIR}/fixture/subject)
+add_test(NAME fixture.phantom
+  COMMAND hphantom ${HAND_FIXTURE_SUBJECT} --force --quiet --voxel 0.8 --poses 3
+          --skin-facet 1.0 --truth-skin-facet 1.5)
+set_tests_properties(fixture.phantom PROPERTIES FIXTURES_SETUP phantom TIMEOUT 1200
+  ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share")
+file(GLOB phantom_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/phantom/*.cpp)
+add_executable(hand_phantom_tests ${phantom_srcs})
+target_link_libraries(hand_phantom_tests PRIVATE hand::core GTest::gtest GTest::gtest_main
+  nlohmann_json::nlohmann_json TBB::tbb)
+target_include_directories(hand_phantom_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/unit
+  ${PROJECT_SOURCE_DIR}/lib/phantom)
+target_compile_definitions(hand_phantom_tests PRIVATE
+  HAND_FIXTURE_SUBJECT="${HAND_FIXTURE_SUBJECT}")
+hand_warnings(hand_phantom_tests)
+gtest_discover_tests(hand_phantom_tests DISCOVERY_TIMEOUT 60
+  PROPERTIES FIXTURES_REQUIRED phantom ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share"
+  TIMEOUT 900)

@@ -1,0 +1,94 @@
+#pragma once
+// The synthetic hand's anatomy (private to the phantom module): bone shapes as implicit
+// functions in each bone's local frame, their neutral placement, the soft-tissue parts that
+// move with the bones, and the ground-truth joint rig.
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <string>
+#include <vector>
+
+#include "hand/rig/rig.h"
+#include "hand/rig/skeleton.h"
+
+namespace hand::phantom {
+
+/// A bone in its local frame: the long axis is +y from the base (y = 0) to the distal end
+/// (y = length), +z dorsal, +x = y × z. Long bones: a base ellipsoid, an elliptic shaft and a
+/// spherical head whose centre is the joint centre of the next joint; carpals: an ellipsoid
+/// centred at the origin.
+struct BoneShape {
+  std::string name;
+  bool carpal = false;
+  double length = 0;                                   ///< long bones, mm
+  Eigen::Vector3d base_radii = Eigen::Vector3d::Ones(); ///< base ellipsoid (x, y, z), mm
+  double shaft_rx = 1, shaft_rz = 1;                   ///< shaft half-widths, mm
+  double head_radius = 1;                              ///< head sphere, mm
+  Eigen::Vector3d radii = Eigen::Vector3d::Ones();     ///< carpal ellipsoid, mm
+  double cortex_shaft = 1.2, cortex_end = 0.6;         ///< cortical thickness, mm
+  Eigen::Isometry3d to_world = Eigen::Isometry3d::Identity();  ///< local -> neutral world
+
+  /// Centre of the head sphere in the local frame.
+  Eigen::Vector3d head_center() const { return Eigen::Vector3d(0, length - head_radius, 0); }
+  /// Signed function of the whole bone (< 0 inside), about a distance in mm near the surface.
+  double outer(const Eigen::Vector3d& local) const;
+  /// The same for the cancellous core: the bone shrunk by the cortical thickness there.
+  double cancellous(const Eigen::Vector3d& local) const;
+  /// Cortical thickness at a local point (thicker on the shaft than at the ends).
+  double cortex(const Eigen::Vector3d& local) const;
+  /// Local bounding box (min, max) of the whole bone.
+  Eigen::AlignedBox3d local_box() const;
+};
+
+/// Soft-tissue part attached to a bone: a capsule (segment + radius, elliptic section) or
+/// an ellipsoid, in the bone's local frame. The skin is the smooth union of all parts.
+struct SoftPart {
+  int bone = -1;                  ///< index into Anatomy::bones
+  bool ellipsoid = false;
+  Eigen::Vector3d a = Eigen::Vector3d::Zero(), b = Eigen::Vector3d::Zero();  ///< capsule ends
+  Eigen::Vector3d radii = Eigen::Vector3d::Ones();  ///< capsule: (rx, -, rz); ellipsoid: radii
+  Eigen::Vector3d center = Eigen::Vector3d::Zero(); ///< ellipsoid centre
+  bool muscle = false;            ///< the inside (deeper than the fat layer) is muscle
+  double value(const Eigen::Vector3d& local) const;
+  Eigen::AlignedBox3d local_box() const;
+};
+
+/// A tendon segment along one bone: a capsule in the bone's local frame.
+struct Tendon {
+  int bone = -1;
+  Eigen::Vector3d a = Eigen::Vector3d::Zero(), b = Eigen::Vector3d::Zero();
+  double rx = 1, rz = 1;
+  double value(const Eigen::Vector3d& local) const;
+  Eigen::AlignedBox3d local_box() const;
+};
+
+/// The whole neutral hand.
+struct Anatomy {
+  rig::Skeleton skeleton;
+  std::vector<BoneShape> bones;   ///< indexed like skeleton.bones
+  std::vector<SoftPart> soft;
+  std::vector<Tendon> tendons;
+  double skin_thickness = 1.5;    ///< mm
+  double fat_thickness = 3.5;     ///< mm under the skin before muscle starts
+  double blend = 5.0;             ///< mm: smooth-union width of the skin parts
+  double joint_gap = 1.8;         ///< mm between articulating bones at rest
+};
+
+/// The default hand built procedurally on `skeleton` (which must be the default 27-bone
+/// hand: bones are found by name). Lengths and widths are adult averages (see anatomy.cpp).
+Anatomy build_anatomy(const rig::Skeleton& skeleton);
+
+/// The ground-truth rig: per joint, axes tilted a few degrees off the bone frame, the centre
+/// inside the parent's head, and quadratic residuals with 0.2-0.5 mm of translation and 1-2°
+/// of rotation at the ends of the range; random parts drawn from `seed`.
+rig::Rig build_truth_rig(const Anatomy& anatomy, unsigned seed);
+
+/// Smooth minimum (polynomial, width k): equals min(a, b) when |a - b| >= k.
+inline double smooth_min(double a, double b, double k) {
+  double h = std::max(k - std::abs(a - b), 0.0) / k;
+  return std::min(a, b) - h * h * k * 0.25;
+}
+
+/// Approximate signed distance to an axis-aligned ellipsoid (exact sign, distance near it).
+double ellipsoid_value(const Eigen::Vector3d& p, const Eigen::Vector3d& radii);
+
+}  // namespace hand::phantom
