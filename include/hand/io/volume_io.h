@@ -29,7 +29,8 @@ struct VolumeReadOptions {
 /// Integer data types give VoxelKind::Label, floating types VoxelKind::Intensity (so an
 /// integer-typed MRI scan reads as Label; NIfTI integers scaled to non-integers: Intensity).
 /// Throws hand::Error naming the file and the problem (missing, empty, truncated, bad
-/// magic, unsupported type, NaN-free is not required: NaN voxels are kept).
+/// magic, unsupported type). NaN voxels are read as they are; stages that cannot use them
+/// reject them.
 Volume read_volume(const std::string& path, const VolumeReadOptions& options = {});
 
 /// Writes .nii/.nii.gz (sform and qform both set to the same affine, codes "scanner"),

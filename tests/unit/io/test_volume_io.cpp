@@ -553,6 +553,26 @@ TEST(VtiIo, DirectionIsStoredInTheFile) {
   EXPECT_TRUE(contains(file_bytes(dir / "l.vti"), "UInt8"));
 }
 
+TEST(VtiIo, CorruptBlockTableIsAnErrorNotACrash) {
+  // vtkXMLDataParser divides by the block size it reads from the file (SIGFPE when 0).
+  test::TempDir dir;
+  io::write_volume(dir / "ok.vti", random_intensities());
+  const std::string good = file_bytes(dir / "ok.vti");
+  const std::size_t tag = good.find("<AppendedData");
+  ASSERT_NE(tag, std::string::npos);
+  const std::size_t data = good.find('_', tag) + 1;  // UInt64 words: blocks, size, last size
+  for (int word : {1, 2}) {
+    std::string bad = good;
+    put<std::uint64_t>(bad, data + 8 * word, word == 1 ? 0 : 1u << 30);
+    put_file(dir / "bad.vti", bad);
+    testing::internal::CaptureStderr();
+    const std::string e = error_of([&] { io::read_volume(dir / "bad.vti"); });
+    EXPECT_EQ(testing::internal::GetCapturedStderr(), "");
+    EXPECT_TRUE(contains(e, "bad.vti")) << e;
+    EXPECT_TRUE(contains(e, "compression header")) << e;
+  }
+}
+
 // ============================== NRRD ==============================
 
 namespace {
