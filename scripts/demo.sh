@@ -19,9 +19,21 @@ echo "-- skeleton (share/skeleton.json)"
 "$bin/hinfo" --quiet "$here/share/skeleton.json" | head -4
 cp "$here/share/skeleton.json" "$out/skeleton.json"
 
-# Each stage below runs when its tool exists in this checkout.
-if [ ! -x "$bin/hphantom" ]; then
-  echo "-- the pipeline starts with hphantom (the synthetic sample subject), not built yet:"
-  echo "   this checkout has the foundation only (formats, hinfo, skeleton)."
-fi
+subject="$out/subject"
+voxel="${HAND_DEMO_VOXEL:-0.8}"   # the paper scans at 0.5 mm; 0.8 keeps the demo to a minute or two
+
+# 1. The sample subject: 12 poses of a synthetic hand with ground truth.
+echo "-- hphantom: synthetic subject, 12 poses at $voxel mm -> $subject"
+"$bin/hphantom" "$subject" --force --voxel "$voxel" --skin-facet 0.8 --summary "$out/hphantom.json"
+python3 - "$out/hphantom.json" <<'PY'
+import json, sys
+f = json.load(open(sys.argv[1]))["figures"]
+p = f["poses"]
+print(f"   {len(p)} poses, p00 {p[0]['dims'][0]}x{p[0]['dims'][1]}x{p[0]['dims'][2]} voxels; "
+      f"skin {f['skin_triangles']} triangles ({f['skin_crease_triangles']} on creases); "
+      f"truth bones {f['truth_bone_triangles']} triangles")
+print(f"   seeds: {100 * max(x['seed_fraction'] for x in p):.3f}% of voxels at most; "
+      f"{f['seconds']:.0f} s")
+PY
+echo "   pictures: $subject/mri/p00.png (neutral) ... p11.png"
 echo "== results in $out"

@@ -1,6 +1,8 @@
 // PLY reading and STL reading/writing through OpenMesh 9.0, fenced in by our own checks.
 //
 // What OpenMesh does with bad input (measured on Debian 12's 9.0.0), and what we do about it:
+//  - a PLY header token it cannot parse (a non-numeric version or count): loops forever in
+//    _PLYReader_::can_u_read -> the header is parsed strictly here first;
 //  - ASCII PLY with a non-numeric token ("nan", "abc") or a short face line: returns success
 //    with zeroed or garbage values -> the body is validated token by token first.
 //  - binary PLY cut short: returns failure ("Unexpected end of file") -> reported as truncated;
@@ -203,15 +205,17 @@ PlyHeader parse_ply_header(const std::string& path, const std::string& data) {
       h.body = lines.offset();
       break;
     } else if (tok[0] == "format") {
-      if (tok.size() < 2) throw bad("format line without a format");
+      double version;
+      if (tok.size() != 3 || !text::to_double(tok[2], version))
+        throw bad("expected 'format <ascii|binary_little_endian|binary_big_endian> 1.0'");
       h.format = std::string(tok[1]);
       if (h.format != "ascii" && h.format != "binary_little_endian" &&
           h.format != "binary_big_endian")
         throw bad("unknown format " + text::quoted(tok[1]));
     } else if (tok[0] == "element") {
       int c = -1;
-      if (tok.size() < 3 || !text::to_int(tok[2], c) || c < 0)
-        throw bad("element line needs a name and a count");
+      if (tok.size() != 3 || !text::to_int(tok[2], c) || c < 0)
+        throw bad("expected 'element <name> <count>'");
       PlyElement e;
       e.name = std::string(tok[1]);
       e.count = c;
@@ -219,13 +223,13 @@ PlyHeader parse_ply_header(const std::string& path, const std::string& data) {
     } else if (tok[0] == "property") {
       if (h.elements.empty()) throw bad("property before any element");
       PlyProperty p;
-      if (tok.size() >= 5 && tok[1] == "list") {
+      if (tok.size() == 5 && tok[1] == "list") {
         p.count_type = std::string(tok[2]);
         p.type = std::string(tok[3]);
         p.name = std::string(tok[4]);
         if (ply_type_size(p.count_type) == 0 || ply_type_is_real(p.count_type))
           throw bad("list count type " + text::quoted(tok[2]) + " is not an integer type");
-      } else if (tok.size() >= 3 && tok[1] != "list") {
+      } else if (tok.size() == 3 && tok[1] != "list") {
         p.type = std::string(tok[1]);
         p.name = std::string(tok[2]);
       } else {

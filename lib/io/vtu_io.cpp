@@ -4,7 +4,8 @@
 // material_density, material_youngs_pa, material_poisson), which ParaView ignores.
 // VTK reports problems through its output window and carries on with what it got; here every
 // error the reader, its XML parser and its executive emit is caught by observers and becomes a
-// hand::Error (nothing is printed), and the result is checked for consistency on top.
+// hand::Error (nothing is printed), the markup is checked before VTK sees it (VTK 9.1 crashes
+// on some malformed headers), and the result is checked for consistency after.
 #include <vtkCallbackCommand.h>
 #include <vtkCellArray.h>
 #include <vtkCellData.h>
@@ -24,8 +25,13 @@
 #include <vtkXMLUnstructuredGridReader.h>
 #include <vtkXMLUnstructuredGridWriter.h>
 
+#include <charconv>
 #include <cmath>
+#include <initializer_list>
 #include <map>
+#include <mutex>
+#include <optional>
+#include <system_error>
 #include <string>
 #include <vector>
 
@@ -34,6 +40,8 @@
 #include "hand/io/output.h"
 #include "hand/io/tet_io.h"
 #include "tet_formats.h"
+#include "text_scan.h"
+#include "xml_scan.h"
 
 namespace hand::io::detail {
 namespace {
@@ -114,6 +122,179 @@ void read_fields(const std::string& path, vtkFieldData* data, vtkIdType n, const
   }
 }
 
+// VTK 9.1 trusts what a file says: it dereferences a null pointer on some malformed headers
+// (an unknown DataArray type or compressor crashes vtkXMLReader::ReadXMLInformation), and it
+// allocates whatever a corrupt NumberOfPoints or compression header asks for (a flipped byte
+// can mean terabytes). So before VTK sees a file, its markup is checked here, and for raw
+// appended data (what we write) every array's block header is checked against the file size
+// and against the values the piece needs. For other encodings, the counts are bounded by the
+// file size (at most ~1000:1 compression).
+std::optional<long long> count_of(const std::string* v) {
+  if (!v) return std::nullopt;
+  long long x = 0;
+  auto r = std::from_chars(v->data(), v->data() + v->size(), x);
+  if (r.ec != std::errc() || r.ptr != v->data() + v->size() || x < 0) return -1;
+  return x;
+}
+
+bool one_of(const std::string* v, std::initializer_list<const char*> allowed) {
+  if (!v) return true;
+  for (const char* a : allowed)
+    if (*v == a) return true;
+  return false;
+}
+
+int type_size(const std::string& t) {
+  if (t == "Int8" || t == "UInt8") return 1;
+  if (t == "Int16" || t == "UInt16") return 2;
+  if (t == "Int32" || t == "UInt32" || t == "Float32") return 4;
+  if (t == "Int64" || t == "UInt64" || t == "Float64") return 8;
+  return 0;  // String
+}
+
+void check_vtu_markup(const std::string& path) {
+  const std::string data = read_text_file(path);
+  const std::vector<xml::Tag> tags = xml::scan_tags(path, data, "AppendedData");
+  auto bad = [&](const xml::Tag& t, const std::string& what) {
+    return Error(path, text::at_line(t.line) + "corrupt VTU file: " + what);
+  };
+  std::size_t i = 0;
+  while (i < tags.size() && tags[i].name != "VTKFile") ++i;
+  if (i == tags.size()) throw Error(path, "not a VTK XML file (no <VTKFile> element)");
+  const xml::Tag& root = tags[i];
+  const std::string* type = root.get("type");
+  if (!type || *type != "UnstructuredGrid")
+    throw Error(path, "not a VTK unstructured grid (VTKFile type is '" + (type ? *type : "") + "')");
+  if (!one_of(root.get("byte_order"), {"LittleEndian", "BigEndian"}))
+    throw bad(root, "unknown byte_order '" + *root.get("byte_order") + "'");
+  if (!one_of(root.get("header_type"), {"UInt32", "UInt64"}))
+    throw bad(root, "unknown header_type '" + *root.get("header_type") + "'");
+  if (!one_of(root.get("compressor"),
+              {"vtkZLibDataCompressor", "vtkLZ4DataCompressor", "vtkLZMADataCompressor"}))
+    throw bad(root, "unknown compressor '" + *root.get("compressor") + "'");
+  const bool compressed = root.get("compressor") != nullptr;
+  const bool big_endian = root.get("byte_order") && *root.get("byte_order") == "BigEndian";
+  const std::size_t word = root.get("header_type") && *root.get("header_type") == "UInt64" ? 8 : 4;
+
+  // Raw appended data starts after the '_' that follows <AppendedData encoding="raw">.
+  const xml::Tag& last = tags.back();
+  const bool raw = last.name == "AppendedData" && last.get("encoding") &&
+                   *last.get("encoding") == "raw";
+  std::size_t raw_begin = 0;
+  if (raw) {
+    raw_begin = data.find('_', last.end);
+    if (raw_begin == std::string::npos) throw bad(last, "appended data has no '_' marker");
+    ++raw_begin;
+  }
+  auto header_word = [&](std::size_t at) {
+    unsigned long long v = 0;
+    for (std::size_t b = 0; b < word; ++b) {
+      const auto byte = static_cast<unsigned char>(data[at + (big_endian ? b : word - 1 - b)]);
+      v = (v << 8) | byte;
+    }
+    return v;
+  };
+  // Bytes the appended array at `offset` decodes to, after checking its header fits the file.
+  auto raw_bytes = [&](const xml::Tag& t, unsigned long long offset) -> unsigned long long {
+    const unsigned long long size = data.size();
+    const unsigned long long at = raw_begin + offset;
+    if (offset > size || at + word > size) throw bad(t, "appended array offset is past the end");
+    if (!compressed) {
+      const unsigned long long n = header_word(at);
+      if (n > size - at - word) throw bad(t, "appended array is longer than the file");
+      return n;
+    }
+    if (at + 3 * word > size) throw bad(t, "truncated compression header");
+    const unsigned long long nb = header_word(at), bs = header_word(at + word),
+                             last_bs = header_word(at + 2 * word);
+    if (nb > (size - at) / word - 3) throw bad(t, "compression header is corrupt (block count)");
+    unsigned long long packed = 0;
+    for (unsigned long long b = 0; b < nb; ++b) packed += header_word(at + (3 + b) * word);
+    if (packed > size - at - (3 + nb) * word)
+      throw bad(t, "compressed array is longer than the file (truncated?)");
+    if (nb == 0) return 0;
+    const unsigned long long full = last_bs == 0 ? bs : last_bs;
+    if (bs > (1ull << 31) || full > bs) throw bad(t, "compression header is corrupt (block size)");
+    const unsigned long long unpacked = (nb - 1) * bs + full;
+    if (unpacked / 2000 > packed + 1) throw bad(t, "compression header is corrupt (sizes)");
+    return unpacked;
+  };
+
+  long long np = -1, nc = -1;
+  std::string section;
+  bool grid = false;
+  for (; i < tags.size(); ++i) {
+    const xml::Tag& t = tags[i];
+    if (t.name == "UnstructuredGrid") grid = true;
+    if (t.name == "Points" || t.name == "PointData" || t.name == "CellData" ||
+        t.name == "Cells" || t.name == "FieldData")
+      section = t.name;
+    if (t.name == "Piece") {
+      auto p = count_of(t.get("NumberOfPoints")), c = count_of(t.get("NumberOfCells"));
+      if (!p || !c || *p < 0 || *c < 0)
+        throw bad(t, "Piece needs non-negative NumberOfPoints and NumberOfCells");
+      np = *p;
+      nc = *c;
+      const long double limit = 1000.0L * static_cast<long double>(data.size()) + 1e6L;
+      if (static_cast<long double>(np) * 3 > limit || static_cast<long double>(nc) > limit)
+        throw bad(t, "NumberOfPoints or NumberOfCells is far larger than the file can hold");
+    }
+    if (t.name != "DataArray" && t.name != "Array") continue;
+    const std::string* dt = t.get("type");
+    if (!dt || !one_of(dt, {"Int8", "Int16", "Int32", "Int64", "UInt8", "UInt16", "UInt32",
+                            "UInt64", "Float32", "Float64", "String"}))
+      throw bad(t, "DataArray type '" + (dt ? *dt : std::string()) + "' is not a VTK data type");
+    if (!one_of(t.get("format"), {"ascii", "binary", "appended"}))
+      throw bad(t, "DataArray format '" + *t.get("format") + "' is unknown");
+    auto ncomp = count_of(t.get("NumberOfComponents"));
+    auto ntup = count_of(t.get("NumberOfTuples"));
+    auto offset = count_of(t.get("offset"));
+    if ((ncomp && *ncomp <= 0) || (ntup && *ntup < 0) || (offset && *offset < 0))
+      throw bad(t, "DataArray has a malformed NumberOfComponents, NumberOfTuples or offset");
+    const bool appended = t.get("format") && *t.get("format") == "appended";
+    if (appended && !offset) throw bad(t, "appended DataArray has no offset");
+    // Values this array must supply for its piece, which VTK allocates before reading.
+    long long tuples = -1;
+    if (section == "Points" || section == "PointData") tuples = np;
+    if (section == "CellData") tuples = nc;
+    if (section == "FieldData" && ntup) tuples = *ntup;
+    const int size = type_size(*dt);
+    const unsigned long long need =
+        tuples > 0 && size > 0
+            ? static_cast<unsigned long long>(tuples) * (ncomp ? *ncomp : 1) * size
+            : 0;
+    if (appended && raw) {
+      if (raw_bytes(t, static_cast<unsigned long long>(*offset)) < need)
+        throw bad(t, "array holds fewer values than the piece declares (truncated?)");
+    } else if (static_cast<long double>(need) > 1000.0L * data.size() + 1e6L) {
+      throw bad(t, "array declares far more values than the file can hold");
+    }
+  }
+  if (!grid) throw Error(path, "corrupt VTU file: no <UnstructuredGrid> element");
+}
+
+// VTK prints the errors of objects that have no observer (the parser's data elements, the
+// zlib compressor) through its global output window; mute that while we read or write (the
+// reader, its parser and executive report to our observers, which see everything that
+// matters). The switch is process-wide, so one VTU at a time.
+class QuietVtk {
+ public:
+  QuietVtk() : lock_(mutex()), previous_(vtkObject::GetGlobalWarningDisplay()) {
+    vtkObject::GlobalWarningDisplayOff();
+  }
+  ~QuietVtk() { vtkObject::SetGlobalWarningDisplay(previous_); }
+  QuietVtk(const QuietVtk&) = delete;
+  QuietVtk& operator=(const QuietVtk&) = delete;
+
+ private:
+  static std::mutex& mutex() {
+    static std::mutex m;
+    return m;
+  }
+  std::lock_guard<std::mutex> lock_;
+  int previous_;
+};
+
 const char* kMatName = "material_name";
 const char* kMatDensity = "material_density";
 const char* kMatYoungs = "material_youngs_pa";
@@ -122,7 +303,8 @@ const char* kMatPoisson = "material_poisson";
 }  // namespace
 
 TetMesh read_vtu(const std::string& path) {
-  require_readable_file(path);
+  check_vtu_markup(path);
+  QuietVtk quiet;
   VtkMessages messages;
   auto observer = make_observer(messages);
   vtkNew<vtkXMLUnstructuredGridReader> reader;
@@ -230,6 +412,7 @@ void write_vtu(const std::string& path, const TetMesh& m) {
   }
 
   StagedFile out(path);
+  QuietVtk quiet;
   VtkMessages messages;
   auto observer = make_observer(messages);
   vtkNew<vtkXMLUnstructuredGridWriter> writer;

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "hand/core/error.h"
+#include "hand/core/log.h"
 #include "hand/mesh/implicit_mesh.h"
 #include "hand/mesh/mesh_stats.h"
 
@@ -32,9 +33,18 @@ using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
 using Point = Kernel::Point_3;
 using BaseDomain = CGAL::Labeled_mesh_domain_3<Kernel>;
 
+// CGAL reports recoverable conditions (e.g. a refinement that cannot start, which the retry
+// below handles) on stderr; route them to the verbose log instead.
+void cgal_warning(const char* type, const char* expr, const char* file, int line, const char* msg) {
+  hand::log::verbose(std::string("CGAL ") + type + ": " + (msg ? msg : "") + " (" + expr + ", " +
+                     file + ":" + std::to_string(line) + ")");
+}
+const CGAL::Failure_function kPreviousWarningHandler = CGAL::set_warning_handler(cgal_warning);
+
 constexpr int kMinGrid = 24;           // seeding-grid nodes across the ball, at least
 constexpr int kMaxGrid = 96;           // and at most (96³/2 evaluations of f)
-constexpr int kSeedsPerComponent = 16;
+constexpr int kSeedsPerComponent = 16;  // at least, per component and attempt
+constexpr int kEdgesPerSeed = 40;       // one more seed per this many boundary grid edges
 constexpr int kSphereSamples = 4096;   // checks of f > 0 on the bounding sphere
 
 // Mesh_3 finds its initial points by shooting random rays from the centre, which misses
@@ -112,9 +122,10 @@ void check_sphere(const std::function<double(const Eigen::Vector3d&)>& f,
 }
 
 // Seeds on every inside region that the sample grid sees: 6-connected groups of grid nodes
-// with f < 0, and on each up to kSeedsPerComponent surface points (bisection on grid edges
+// with f < 0, and on each at least kSeedsPerComponent surface points, more for large ones
+// (`density` times one per kEdgesPerSeed boundary edges; bisection on grid edges
 // that leave the group, picked farthest-first so they spread over the component).
-std::vector<SeededDomain::Seed> find_seeds(const BaseDomain& domain,
+std::vector<SeededDomain::Seed> find_seeds(int density, const BaseDomain& domain,
                                            const std::function<double(const Eigen::Vector3d&)>& g,
                                            const Eigen::Vector3d& c, double r, double facet_size,
                                            int* components) {
@@ -178,7 +189,10 @@ std::vector<SeededDomain::Seed> find_seeds(const BaseDomain& domain,
     std::vector<double> dist(edges.size(), std::numeric_limits<double>::infinity());
     std::size_t pick = 0;
     const auto construct = domain.construct_intersection_object();
-    for (int s = 0; s < kSeedsPerComponent && s < static_cast<int>(edges.size()); ++s) {
+    // Large surfaces need more: a few points spread over a whole hand may span no facet of
+    // the restricted Delaunay triangulation, and then refinement cannot start.
+    const int wanted = density * std::max<int>(kSeedsPerComponent, static_cast<int>(edges.size()) / kEdgesPerSeed);
+    for (int s = 0; s < wanted && s < static_cast<int>(edges.size()); ++s) {
       const auto& [a, b] = edges[pick];
       const auto hit = construct(Kernel::Segment_3(Point(a.x(), a.y(), a.z()),
                                                    Point(b.x(), b.y(), b.z())));
@@ -229,8 +243,10 @@ TriMesh mesh_implicit(const std::function<double(const Eigen::Vector3d&)>& f,
     const BaseDomain base = BaseDomain::create_implicit_mesh_domain(
         g_cgal, sphere, params::relative_error_bound = options.relative_error,
         params::p_rng = &rng);
+    // Up to three attempts with denser initial points if refinement could not start.
+    for (int density = 1; density <= 16 && mesh.F.rows() == 0; density *= 4) {
     std::vector<SeededDomain::Seed> seeds =
-        find_seeds(base, g, center, radius, options.facet_size_mm, &seeded);
+        find_seeds(density, base, g, center, radius, options.facet_size_mm, &seeded);
     if (seeds.size() < 4)  // Mesh_3 needs a 3D initial triangulation
       throw Error("mesh_implicit: no surface point found on the seeding grid (centre " +
                   fmt_point(center) + ", radius " + std::to_string(radius) + " mm)");
@@ -278,6 +294,11 @@ TriMesh mesh_implicit(const std::function<double(const Eigen::Vector3d&)>& f,
     for (std::size_t i = 0; i < points.size(); ++i) mesh.V.row(i) = points[i].transpose();
     mesh.F.resize(static_cast<Eigen::Index>(faces.size()), 3);
     for (std::size_t i = 0; i < faces.size(); ++i) mesh.F.row(i) = faces[i].transpose();
+    }
+    if (mesh.F.rows() == 0)
+      throw Error("mesh_implicit: Delaunay refinement produced no surface facets from " +
+                  std::to_string(seeded) + " seeded region(s) (centre " + fmt_point(center) +
+                  ", radius " + std::to_string(radius) + " mm)");
   } catch (const CGAL::Failure_exception& e) {
     throw Error(std::string("mesh_implicit: CGAL failed: ") + e.what());
   }

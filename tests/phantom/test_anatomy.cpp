@@ -18,6 +18,8 @@
 #include "poses.h"
 #include "raster.h"
 #include "scene.h"
+#include "skin.h"
+#include "hand/mesh/mesh_stats.h"
 #include "test_util.h"
 
 using namespace hand;
@@ -175,6 +177,22 @@ TEST(PhantomImaging, TissueIntensitiesNoiseAndBias) {
   EXPECT_LE(hi, 1 + 0.2 + 1e-6);
   EXPECT_GT(hi - lo, 0.05);  // a field over a 20 cm hand at 18-32 cm wavelengths
   EXPECT_GT(img.supersampled_fraction, 0.01);
+}
+
+TEST(PhantomAnatomy, SkinOfEveryPoseIsMeshedClosed) {
+  // Regression: the spread hand (p09) once gave an empty truth skin, the refinement having
+  // found no facet among too few initial points.
+  const Anatomy& A = anatomy();
+  rig::Rig rig = build_truth_rig(A, 1);
+  std::vector<PoseSpec> poses = builtin_poses();
+  for (int p : {1, 9}) {
+    Scene scene(A, rig::forward_kinematics(A.skeleton, rig, poses[p].angles, root_motion(p, 1)));
+    TriMesh skin = mesh_skin(scene, 1.2);
+    mesh::MeshStats st = mesh::mesh_stats(skin.V, skin.F);
+    EXPECT_GT(st.faces, 20000) << pose_name(p);
+    EXPECT_TRUE(st.closed) << pose_name(p);
+    EXPECT_EQ(st.components, 1) << pose_name(p);
+  }
 }
 
 namespace {
