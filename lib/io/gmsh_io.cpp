@@ -125,11 +125,13 @@ TetMesh read_gmsh(const std::string& path) {
           int node;
           std::string_view t = tok[3 + ntags + k];
           if (!text::to_int(t, node))
-            throw Error(path, at_line(lines.line()) + "node id " + quoted(t) + " is not an integer");
+            throw Error(path,
+                        at_line(lines.line()) + "node id " + quoted(t) + " is not an integer");
           auto it = node_index.find(node);
           if (it == node_index.end())
             throw Error(path, at_line(lines.line()) +
-                                  log::str("node id ", node, " of element ", id, " is not in $Nodes"));
+                                  log::str("node id ", node, " of element ", id,
+                                           " is not in $Nodes"));
           tets.push_back(it->second);
         }
         physical.push_back(phys);
@@ -203,7 +205,8 @@ void write_gmsh(const std::string& path, const TetMesh& m) {
   if (!m.materials.empty()) {
     s += log::str("$PhysicalNames\n", m.materials.size(), "\n");
     for (std::size_t i = 0; i < m.materials.size(); ++i) {
-      std::string name = m.materials[i].name.empty() ? log::str("material", i) : m.materials[i].name;
+      std::string name = m.materials[i].name;
+      if (name.empty()) name = log::str("material", i);
       for (char& c : name)
         if (c == '"' || c == '\n' || c == '\r') c = '_';
       s += log::str("3 ", i + 1, " \"", name, "\"\n");

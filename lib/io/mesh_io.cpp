@@ -159,8 +159,8 @@ PolygonSoup read_off(const std::string& path) {
     }
   }
   int nv = -1, nf = -1;
-  if (tok.size() < first + 2 || !text::to_int(tok[first], nv) || !text::to_int(tok[first + 1], nf) ||
-      nv < 0 || nf < 0)
+  if (tok.size() < first + 2 || !text::to_int(tok[first], nv) ||
+      !text::to_int(tok[first + 1], nf) || nv < 0 || nf < 0)
     throw Error(path, at_line(lines.line()) + "expected the counts 'vertices faces edges'");
   PolygonSoup soup;
   soup.xyz.reserve(3 * static_cast<std::size_t>(nv));
@@ -299,7 +299,8 @@ TriMesh triangulate(const PolygonSoup& soup, const std::string& path) {
                               " vertices)");
       for (int d = b; d < c; ++d)
         if (soup.indices[d] == v)
-          throw Error(path, where(f) + "face repeats vertex " + std::to_string(v + soup.index_base));
+          throw Error(path,
+                      where(f) + "face repeats vertex " + std::to_string(v + soup.index_base));
     }
     n_tris += e - b - 2;
   }

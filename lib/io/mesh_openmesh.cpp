@@ -128,7 +128,7 @@ PolygonSoup to_soup(const OmMesh& mesh, const RecordingImporter& rec) {
   return soup;
 }
 
-bool read_with_openmesh(const std::string& path, OmMesh& mesh, RecordingImporter& rec,
+bool read_with_openmesh(const std::string& path, RecordingImporter& rec,
                         OpenMesh::IO::Options opt, std::string& messages) {
   OpenMeshSession session;
   bool ok = false;
@@ -202,7 +202,7 @@ PlyHeader parse_ply_header(const std::string& path, const std::string& data) {
     };
     if (tok[0] == "end_header") {
       ended = true;
-      h.body = lines.offset();
+      h.body = std::min(lines.offset(), data.size());
       break;
     } else if (tok[0] == "format") {
       double version;
@@ -317,7 +317,8 @@ std::vector<int> check_ply_ascii_body(const std::string& path, const std::string
     }
     if (!ok)
       throw Error(path, log::str(text::at_line(header_lines + lines.line()), text::quoted(t),
-                                 " is not ", ply_type_is_real(type) ? "a finite number" : "an integer",
+                                 " is not ",
+                                 ply_type_is_real(type) ? "a finite number" : "an integer",
                                  " (", e.name, " ", item, ", property ", prop, ")"));
     return t;
   };
@@ -410,7 +411,19 @@ long long check_stl_ascii(const std::string& path, const std::string& data) {
   long long facets = 0;
   for (;;) {
     std::string_view t = next("facet");
-    if (t == "endsolid") break;
+    if (t == "endsolid") {
+      // Several solids may follow one another (OpenMesh reads them all).
+      tok.clear();
+      std::string_view more;
+      do {
+        if (!lines.next(more)) return facets;
+        text::split(more, tok);
+      } while (tok.empty());
+      ti = 0;
+      expect("solid");
+      tok.clear();
+      continue;
+    }
     if (t != "facet")
       throw Error(path, text::at_line(lines.line()) + "expected 'facet' or 'endsolid', found " +
                             text::quoted(t));
@@ -475,7 +488,7 @@ PolygonSoup read_ply(const std::string& path, const std::string& label_property)
   OpenMesh::IO::Options opt = OpenMesh::IO::Options::Default;
   if (label && !ascii) opt += OpenMesh::IO::Options::Custom;
   std::string messages;
-  if (!read_with_openmesh(path, mesh, rec, opt, messages)) {
+  if (!read_with_openmesh(path, rec, opt, messages)) {
     if (messages.find("nexpected end of file") != std::string::npos)
       throw Error(path, "truncated PLY: unexpected end of file");
     throw Error(path, "OpenMesh could not read this PLY file" +
@@ -520,7 +533,7 @@ PolygonSoup read_stl(const std::string& path) {
   OmMesh mesh;
   RecordingImporter rec(mesh);
   std::string messages;
-  if (!read_with_openmesh(path, mesh, rec, OpenMesh::IO::Options::Default, messages))
+  if (!read_with_openmesh(path, rec, OpenMesh::IO::Options::Default, messages))
     throw Error(path, "OpenMesh could not read this STL file" +
                           (messages.empty() ? std::string() : ": " + messages));
   PolygonSoup soup = to_soup(mesh, rec);
@@ -552,7 +565,8 @@ void write_stl(const std::string& temp, const std::string& path, const Eigen::Ma
                const Eigen::MatrixXi& F) {
   OmMesh mesh;
   mesh.reserve(V.rows(), 3 * F.rows(), F.rows());
-  for (Eigen::Index i = 0; i < V.rows(); ++i) mesh.add_vertex(OmMesh::Point(V(i, 0), V(i, 1), V(i, 2)));
+  for (Eigen::Index i = 0; i < V.rows(); ++i)
+    mesh.add_vertex(OmMesh::Point(V(i, 0), V(i, 1), V(i, 2)));
   std::vector<OpenMesh::VertexHandle> corners(3);
   std::string messages;
   bool ok = false;
@@ -563,7 +577,10 @@ void write_stl(const std::string& temp, const std::string& path, const Eigen::Ma
       if (mesh.add_face(corners).is_valid()) continue;
       // Not manifold with what is there already: STL has no connectivity, so give the
       // triangle corners of its own.
-      for (int k = 0; k < 3; ++k) corners[k] = mesh.add_vertex(mesh.point(corners[k]));
+      for (int k = 0; k < 3; ++k) {
+        const OmMesh::Point p = mesh.point(corners[k]);  // a copy: add_vertex may reallocate
+        corners[k] = mesh.add_vertex(p);
+      }
       mesh.add_face(corners);
     }
     if (static_cast<Eigen::Index>(mesh.n_faces()) != F.rows())

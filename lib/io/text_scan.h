@@ -12,7 +12,9 @@
 
 namespace hand::io::text {
 
-inline bool is_space(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\f' || c == '\v'; }
+inline bool is_space(char c) {
+  return c == ' ' || c == '\t' || c == '\r' || c == '\f' || c == '\v';
+}
 
 /// Walks a text one line at a time; line() is the 1-based number of the last line returned.
 class Lines {
@@ -27,16 +29,6 @@ class Lines {
     pos_ = end + 1;
     ++line_;
     return true;
-  }
-  /// Next line that is not blank and does not start with `comment` (after leading blanks).
-  bool next_content(std::string_view& out, char comment = '#') {
-    while (next(out)) {
-      std::string_view t = trim(out);
-      if (t.empty() || t.front() == comment) continue;
-      out = t;
-      return true;
-    }
-    return false;
   }
   int line() const { return line_; }
   std::size_t offset() const { return pos_; }
@@ -71,7 +63,9 @@ inline void split(std::string_view s, std::vector<std::string_view>& out,
                   std::string_view extra_separators = {}) {
   out.clear();
   std::size_t i = 0;
-  auto sep = [&](char c) { return is_space(c) || extra_separators.find(c) != std::string_view::npos; };
+  auto sep = [&](char c) {
+    return is_space(c) || extra_separators.find(c) != std::string_view::npos;
+  };
   while (i < s.size()) {
     while (i < s.size() && sep(s[i])) ++i;
     std::size_t b = i;
@@ -88,18 +82,12 @@ inline bool to_double(std::string_view t, double& v) {
   return r.ec == std::errc() && r.ptr == t.data() + t.size() && std::isfinite(v);
 }
 
-/// The whole token as an int. Accepts integral decimals such as "3.0" (Gmsh and TetGen
-/// writers emit them for attributes) when `allow_integral_real`.
-inline bool to_int(std::string_view t, int& v, bool allow_integral_real = false) {
+/// The whole token as an int.
+inline bool to_int(std::string_view t, int& v) {
   if (!t.empty() && t.front() == '+') t.remove_prefix(1);
   if (t.empty()) return false;
   auto r = std::from_chars(t.data(), t.data() + t.size(), v);
-  if (r.ec == std::errc() && r.ptr == t.data() + t.size()) return true;
-  if (!allow_integral_real) return false;
-  double d;
-  if (!to_double(t, d) || d != std::floor(d) || std::fabs(d) > 2147483647.0) return false;
-  v = static_cast<int>(d);
-  return true;
+  return r.ec == std::errc() && r.ptr == t.data() + t.size();
 }
 
 /// Shortest decimal text that reads back to the same double.
@@ -113,7 +101,9 @@ inline void append_number(std::string& out, long long v) {
   auto r = std::to_chars(buf, buf + sizeof buf, v);
   out.append(buf, r.ptr);
 }
-inline void append_number(std::string& out, int v) { append_number(out, static_cast<long long>(v)); }
+inline void append_number(std::string& out, int v) {
+  append_number(out, static_cast<long long>(v));
+}
 
 /// Quotes a token for an error message, shortened when long.
 inline std::string quoted(std::string_view t) {

@@ -106,7 +106,7 @@ TetMesh read_veg(const std::string& path) {
     } else if (starts_with(line, "*ELEMENTS")) {
       if (!have_vertices) throw Error(path, "*ELEMENTS before *VERTICES");
       const std::string type = without_blanks(next("*ELEMENTS"));
-      if (type != "TET")
+      if (!starts_with(type, "TET"))  // as Vega, which also takes "TETS"
         throw Error(path, at_line(lines.line()) + "element type " + quoted(type) +
                               " is not supported (only TET)");
       int n;
@@ -197,7 +197,8 @@ TetMesh read_veg(const std::string& path) {
     auto si = sets.find(r.set);
     if (si == sets.end()) {
       if (r.set != "allElements")
-        throw Error(path, at_line(r.line) + "region names set '" + r.set + "', which is not defined");
+        throw Error(path, at_line(r.line) + "region names set '" + r.set +
+                              "', which is not defined");
       std::fill(mat.begin(), mat.end(), mi->second);
       continue;
     }

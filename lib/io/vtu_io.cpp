@@ -30,7 +30,8 @@
 #include <initializer_list>
 #include <map>
 #include <mutex>
-#include <optional>
+#include <new>
+#include <stdexcept>
 #include <system_error>
 #include <string>
 #include <vector>
@@ -129,11 +130,12 @@ void read_fields(const std::string& path, vtkFieldData* data, vtkIdType n, const
 // appended data (what we write) every array's block header is checked against the file size
 // and against the values the piece needs. For other encodings, the counts are bounded by the
 // file size (at most ~1000:1 compression).
-std::optional<long long> count_of(const std::string* v) {
-  if (!v) return std::nullopt;
+constexpr long long kAbsent = -2, kMalformed = -1;
+long long count_of(const std::string* v) {
+  if (!v) return kAbsent;
   long long x = 0;
   auto r = std::from_chars(v->data(), v->data() + v->size(), x);
-  if (r.ec != std::errc() || r.ptr != v->data() + v->size() || x < 0) return -1;
+  if (r.ec != std::errc() || r.ptr != v->data() + v->size() || x < 0) return kMalformed;
   return x;
 }
 
@@ -164,7 +166,8 @@ void check_vtu_markup(const std::string& path) {
   const xml::Tag& root = tags[i];
   const std::string* type = root.get("type");
   if (!type || *type != "UnstructuredGrid")
-    throw Error(path, "not a VTK unstructured grid (VTKFile type is '" + (type ? *type : "") + "')");
+    throw Error(path, "not a VTK unstructured grid (VTKFile type is '" +
+                          (type ? *type : std::string()) + "')");
   if (!one_of(root.get("byte_order"), {"LittleEndian", "BigEndian"}))
     throw bad(root, "unknown byte_order '" + *root.get("byte_order") + "'");
   if (!one_of(root.get("header_type"), {"UInt32", "UInt64"}))
@@ -173,6 +176,8 @@ void check_vtu_markup(const std::string& path) {
               {"vtkZLibDataCompressor", "vtkLZ4DataCompressor", "vtkLZMADataCompressor"}))
     throw bad(root, "unknown compressor '" + *root.get("compressor") + "'");
   const bool compressed = root.get("compressor") != nullptr;
+  const unsigned long long ratio =
+      !compressed ? 1 : *root.get("compressor") == "vtkLZMADataCompressor" ? 10000 : 1100;
   const bool big_endian = root.get("byte_order") && *root.get("byte_order") == "BigEndian";
   const std::size_t word = root.get("header_type") && *root.get("header_type") == "UInt64" ? 8 : 4;
 
@@ -208,18 +213,28 @@ void check_vtu_markup(const std::string& path) {
     const unsigned long long nb = header_word(at), bs = header_word(at + word),
                              last_bs = header_word(at + 2 * word);
     if (nb > (size - at) / word - 3) throw bad(t, "compression header is corrupt (block count)");
-    unsigned long long packed = 0;
-    for (unsigned long long b = 0; b < nb; ++b) packed += header_word(at + (3 + b) * word);
-    if (packed > size - at - (3 + nb) * word)
-      throw bad(t, "compressed array is longer than the file (truncated?)");
     if (nb == 0) return 0;
     const unsigned long long full = last_bs == 0 ? bs : last_bs;
-    if (bs > (1ull << 31) || full > bs) throw bad(t, "compression header is corrupt (block size)");
-    const unsigned long long unpacked = (nb - 1) * bs + full;
-    if (unpacked / 2000 > packed + 1) throw bad(t, "compression header is corrupt (sizes)");
-    return unpacked;
+    // A block size of 0 makes vtkXMLDataParser divide by zero; a last block larger than the
+    // others makes it index past its block table.
+    if (bs == 0 || bs > (1ull << 28) || full > bs)
+      throw bad(t, "compression header is corrupt (block size)");
+    unsigned long long packed = 0;
+    for (unsigned long long b = 0; b < nb; ++b) {
+      const unsigned long long cs = header_word(at + (3 + b) * word);
+      const unsigned long long us = b + 1 == nb ? full : bs;
+      // No compressor shrinks a block more than this (zlib: 1032:1, LZ4: 255:1).
+      if (us > ratio * cs + 64) throw bad(t, "compression header is corrupt (block sizes)");
+      packed += cs;
+      if (packed > size) break;
+    }
+    if (packed > size - at - (3 + nb) * word)
+      throw bad(t, "compressed array is longer than the file (truncated?)");
+    return (nb - 1) * bs + full;
   };
 
+  // No count can exceed what ~1000:1 compression of the whole file could hold.
+  const long double limit = 1000.0L * static_cast<long double>(data.size()) + 1e6L;
   long long np = -1, nc = -1;
   std::string section;
   bool grid = false;
@@ -230,12 +245,10 @@ void check_vtu_markup(const std::string& path) {
         t.name == "Cells" || t.name == "FieldData")
       section = t.name;
     if (t.name == "Piece") {
-      auto p = count_of(t.get("NumberOfPoints")), c = count_of(t.get("NumberOfCells"));
-      if (!p || !c || *p < 0 || *c < 0)
+      np = count_of(t.get("NumberOfPoints"));
+      nc = count_of(t.get("NumberOfCells"));
+      if (np < 0 || nc < 0)
         throw bad(t, "Piece needs non-negative NumberOfPoints and NumberOfCells");
-      np = *p;
-      nc = *c;
-      const long double limit = 1000.0L * static_cast<long double>(data.size()) + 1e6L;
       if (static_cast<long double>(np) * 3 > limit || static_cast<long double>(nc) > limit)
         throw bad(t, "NumberOfPoints or NumberOfCells is far larger than the file can hold");
     }
@@ -246,27 +259,30 @@ void check_vtu_markup(const std::string& path) {
       throw bad(t, "DataArray type '" + (dt ? *dt : std::string()) + "' is not a VTK data type");
     if (!one_of(t.get("format"), {"ascii", "binary", "appended"}))
       throw bad(t, "DataArray format '" + *t.get("format") + "' is unknown");
-    auto ncomp = count_of(t.get("NumberOfComponents"));
-    auto ntup = count_of(t.get("NumberOfTuples"));
-    auto offset = count_of(t.get("offset"));
-    if ((ncomp && *ncomp <= 0) || (ntup && *ntup < 0) || (offset && *offset < 0))
+    const long long ncomp = count_of(t.get("NumberOfComponents"));
+    const long long ntup = count_of(t.get("NumberOfTuples"));
+    const long long offset = count_of(t.get("offset"));
+    if (ncomp == kMalformed || ncomp == 0 || ntup == kMalformed || offset == kMalformed)
       throw bad(t, "DataArray has a malformed NumberOfComponents, NumberOfTuples or offset");
+    if (ncomp > 65536 || static_cast<long double>(ntup) > limit)
+      throw bad(t, "DataArray NumberOfComponents or NumberOfTuples is implausibly large");
     const bool appended = t.get("format") && *t.get("format") == "appended";
-    if (appended && !offset) throw bad(t, "appended DataArray has no offset");
+    if (appended && offset == kAbsent) throw bad(t, "appended DataArray has no offset");
     // Values this array must supply for its piece, which VTK allocates before reading.
-    long long tuples = -1;
+    long long tuples = 0;
     if (section == "Points" || section == "PointData") tuples = np;
     if (section == "CellData") tuples = nc;
-    if (section == "FieldData" && ntup) tuples = *ntup;
+    if (section == "FieldData" && ntup > 0) tuples = ntup;
     const int size = type_size(*dt);
-    const unsigned long long need =
-        tuples > 0 && size > 0
-            ? static_cast<unsigned long long>(tuples) * (ncomp ? *ncomp : 1) * size
-            : 0;
+    unsigned long long need = 0;
+    if (tuples > 0 && size > 0)
+      need = static_cast<unsigned long long>(tuples) *
+             static_cast<unsigned long long>(ncomp > 0 ? ncomp : 1) *
+             static_cast<unsigned long long>(size);
     if (appended && raw) {
-      if (raw_bytes(t, static_cast<unsigned long long>(*offset)) < need)
+      if (raw_bytes(t, static_cast<unsigned long long>(offset)) < need)
         throw bad(t, "array holds fewer values than the piece declares (truncated?)");
-    } else if (static_cast<long double>(need) > 1000.0L * data.size() + 1e6L) {
+    } else if (static_cast<long double>(need) > limit) {
       throw bad(t, "array declares far more values than the file can hold");
     }
   }
@@ -314,7 +330,13 @@ TetMesh read_vtu(const std::string& path) {
   reader->SetReaderErrorObserver(observer);
   reader->GetExecutive()->AddObserver(vtkCommand::ErrorEvent, observer);
   reader->SetFileName(path.c_str());
-  reader->Update();
+  try {
+    reader->Update();
+  } catch (const std::bad_alloc&) {
+    throw Error(path, "corrupt VTU file: a size in it asks for more memory than there is");
+  } catch (const std::exception& e) {
+    throw Error(path, std::string("corrupt VTU file: ") + e.what());
+  }
   if (!messages.errors.empty())
     throw Error(path, "corrupt or truncated VTU file: " + messages.first_error());
   vtkUnstructuredGrid* grid = reader->GetOutput();
@@ -380,7 +402,8 @@ void write_vtu(const std::string& path, const TetMesh& m) {
   vtkNew<vtkPoints> points;
   points->SetDataTypeToDouble();
   points->SetNumberOfPoints(m.V.rows());
-  for (Eigen::Index i = 0; i < m.V.rows(); ++i) points->SetPoint(i, m.V(i, 0), m.V(i, 1), m.V(i, 2));
+  for (Eigen::Index i = 0; i < m.V.rows(); ++i)
+    points->SetPoint(i, m.V(i, 0), m.V(i, 1), m.V(i, 2));
   vtkNew<vtkCellArray> cells;
   cells->AllocateExact(m.T.rows(), 4 * m.T.rows());
   for (Eigen::Index t = 0; t < m.T.rows(); ++t) {
@@ -427,8 +450,9 @@ void write_vtu(const std::string& path, const TetMesh& m) {
   writer->SetHeaderTypeToUInt64();
   const int ok = writer->Write();
   if (!ok || !messages.errors.empty())
-    throw Error(path, "writing the VTU file failed" +
-                          (messages.errors.empty() ? std::string() : ": " + messages.first_error()));
+    throw Error(path, "writing the VTU file failed" + (messages.errors.empty()
+                                                           ? std::string()
+                                                           : ": " + messages.first_error()));
   out.commit();
 }
 

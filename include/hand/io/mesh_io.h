@@ -16,16 +16,25 @@ struct TriMesh {
 namespace io {
 
 /// Reads .obj, .ply (ASCII or binary; an integer face property named "label" — or the
-/// name given — becomes face_labels), .off, .stl (ASCII or binary) through OpenMesh.
-/// Vertex order is the file's. Throws hand::Error naming the file for: missing or empty
-/// file, a file OpenMesh cannot parse, no faces, non-finite coordinates, face indices out
-/// of range, non-triangular faces that cannot be triangulated.
+/// name given — becomes face_labels), .off, .stl (ASCII or binary). PLY and STL go through
+/// OpenMesh, OBJ and OFF through our own strict parsers (OpenMesh 9.0 misreads bad OBJ/OFF
+/// files silently; see lib/io/mesh_io.cpp). Polygons are fan-triangulated (labels repeat).
+/// Vertex order is the file's, and V is exactly the file's vertices (also for non-manifold
+/// input: nothing is duplicated or dropped) — except STL, which has no indices: corners are
+/// merged by exact position, in order of first appearance, and triangles whose corners
+/// coincide are dropped with a warning.
+/// Precision: OBJ and OFF are read in double; PLY and STL at float32 (OpenMesh's importer).
+/// Throws hand::Error naming the file (and the line, for text formats) for: missing or empty
+/// file, a malformed or truncated file, no faces, non-finite coordinates, face indices out of
+/// range, a face with fewer than 3 corners or a repeated corner.
 TriMesh read_mesh(const std::string& path, const std::string& label_property = "label");
 
-/// Writes by extension through a staged temporary file. PLY is written binary and keeps
-/// face_labels as an int face property "label"; the other formats cannot hold labels (a
-/// warning says they were dropped). Throws hand::Error on I/O failure or a mesh whose
-/// indices are out of range.
+/// Writes by extension through a staged temporary file. PLY is written binary little endian
+/// with double coordinates and keeps face_labels as an int face property "label"; the other
+/// formats cannot hold labels (a warning says they were dropped). OBJ and OFF are written
+/// with the shortest decimals that read back to the same doubles (an exact round trip), STL
+/// binary (float32 by nature). Throws hand::Error on I/O failure or a mesh that fails
+/// validate_mesh.
 void write_mesh(const std::string& path, const TriMesh& mesh);
 void write_mesh(const std::string& path, const Eigen::MatrixXd& V, const Eigen::MatrixXi& F);
 

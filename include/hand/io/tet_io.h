@@ -36,17 +36,31 @@ struct TetMesh {
 namespace io {
 
 /// Reads by extension:
-///   .vtu          VTK XML unstructured grid (tetra cells only; point and cell data kept)
+///   .vtu          VTK XML unstructured grid (tetra cells only; point and cell data kept;
+///                 the material table from the field data our writer puts there)
 ///   .node / .ele  TetGen (either name; the sibling with the other extension is read too;
-///                 the element attribute becomes cell field "material"; 0- or 1-based)
-///   .msh          Gmsh 2.2 ASCII (tetrahedra, type 4; physical tag -> "material")
-///   .veg          VegaFEM (*VERTICES, *ELEMENTS TET, *MATERIAL ENU, *SET, *REGION)
-/// Throws hand::Error naming the file and the problem (missing, empty, truncated, bad
-/// header, non-finite coordinate, index out of range, non-tet cells).
+///                 one integral element attribute becomes cell field "material", other
+///                 attributes "element_attributes"/"node_attributes", boundary markers
+///                 point field "boundary_marker"; 0- or 1-based)
+///   .msh          Gmsh 2.2 ASCII (tetrahedra, type 4; other element types skipped; node ids
+///                 mapped; physical tag p -> "material" p - 1)
+///   .veg          VegaFEM (*VERTICES, *ELEMENTS TET, *MATERIAL ENU, *SET, *REGION): materials
+///                 and per-tet "material"; elements in no region get Vega's default material
+/// Tets are not reoriented (det <= 0 is read as it is). Throws hand::Error naming the file
+/// and the problem (missing, empty, truncated, bad header, non-finite coordinate, index out
+/// of range, non-tet cells, no tets).
 TetMesh read_tet_mesh(const std::string& path);
 
-/// Writes by extension (.vtu, .node (writes .node and .ele), .msh, .veg) through staged
-/// temporary files. Throws hand::Error.
+/// Writes by extension through staged temporary files, coordinates exactly (VTU Float64,
+/// text formats with the shortest round-trip decimals):
+///   .vtu   everything (fields, materials in the field data)
+///   .node  writes .node and .ele (as does .ele), 0-based, "material" as element attribute
+///   .msh   physical = elementary tag = material + 1 (1 without "material"); material names
+///          as $PhysicalNames
+///   .veg   one *SET and *REGION per material; E in Pa and density in kg/m³ as given (Vega has
+///          no units); without materials one default Material per material id (or one
+///          "defaultMaterial" on "allElements")
+/// What a format cannot hold is dropped with a warning. Throws hand::Error.
 void write_tet_mesh(const std::string& path, const TetMesh& mesh);
 
 /// True for .vtu .node .ele .msh .veg.

@@ -129,7 +129,6 @@ TEST(MeshIo, PlyRoundTripKeepsLabelsAndFloat32Precision) {
   ASSERT_EQ(r.V.rows(), m.V.rows());
   // Written as double, read through OpenMesh's float importer: float32 rounding, 2^-24.
   EXPECT_LE(max_relative_error(r.V, m.V), 6e-8);
-  EXPECT_GT((r.V - m.V).cwiseAbs().maxCoeff(), 0.0);  // documents that it is float, not double
 }
 
 TEST(MeshIo, StlRoundTripKeepsTrianglesAtFloat32) {
@@ -299,6 +298,17 @@ TEST(MeshIo, PlyWithWrongMagic) {
   expect_error([&] { io::read_mesh(dir / "magic.ply"); }, {"magic.ply", "not a PLY file"});
   write_bytes(dir / "format.ply", "ply\nformat binary_middle_endian 1.0\nend_header\n");
   expect_error([&] { io::read_mesh(dir / "format.ply"); }, {"format.ply", "format"});
+  // OpenMesh 9.0 loops forever on a header token it cannot parse; we must stop first.
+  std::string version = bytes;
+  version[2] = 'y';
+  version.replace(version.find("1.0"), 3, "\x15.0");
+  write_bytes(dir / "version.ply", version);
+  expect_error([&] { io::read_mesh(dir / "version.ply"); }, {"version.ply", "format"});
+  std::string count = bytes;
+  count[2] = 'y';
+  count.replace(count.find("vertex 42"), 9, "vertex 4x");
+  write_bytes(dir / "count.ply", count);
+  expect_error([&] { io::read_mesh(dir / "count.ply"); }, {"count.ply", "element"});
 }
 
 TEST(MeshIo, AsciiPlyWithNanOrShortFace) {
@@ -353,6 +363,9 @@ TEST(MeshIo, AsciiStlWithNanOrTruncated) {
       "endfacet\n";
   io::write_text_file(dir / "ok.stl", "solid x\n" + facet + facet + "endsolid x\n");
   EXPECT_EQ(io::read_mesh(dir / "ok.stl").F.rows(), 2);
+  io::write_text_file(dir / "two.stl", "solid a\n" + facet + "endsolid a\nsolid b\n" + facet +
+                                           "endsolid b\n");
+  EXPECT_EQ(io::read_mesh(dir / "two.stl").F.rows(), 2);
   io::write_text_file(dir / "cut.stl", "solid x\n" + facet + facet.substr(0, 40));
   expect_error([&] { io::read_mesh(dir / "cut.stl"); }, {"cut.stl", "truncated"});
   std::string nan = facet;

@@ -158,6 +158,22 @@ TEST(VtuIo, CorruptOrTruncatedFilesThrowQuietly) {
   std::string count = bytes;
   count.replace(count.find("NumberOfPoints=\"27\""), 19, "NumberOfPoints=\"99\"");
   cases.emplace_back("count.vtu", count);
+  // Headers that crash VTK 9.1 or make it allocate without bound, if it is given them.
+  auto edit = [&](const std::string& from, const std::string& to) {
+    std::string b = bytes;
+    b.replace(b.find(from), from.size(), to);
+    return b;
+  };
+  cases.emplace_back("compressor.vtu", edit("vtkZLibDataCompressor", "vtkZLataCompressor"));
+  cases.emplace_back("type.vtu", edit("type=\"Float64\"", "type=\"F.oat64\""));
+  cases.emplace_back("offset.vtu", edit(" offset=\"", " offse8=\""));
+  cases.emplace_back("cells.vtu", edit("NumberOfCells=\"48\"", "NumberOfCells=\"48000000000000\""));
+  std::string blocks = bytes;
+  for (int k = 0; k < 8; ++k) blocks[data + k] = '\x7f';  // first array's block count
+  cases.emplace_back("blocks.vtu", blocks);
+  std::string zero = bytes;  // UInt64 header: block count, block size, last block size, ...
+  for (int k = 8; k < 24; ++k) zero[data + k] = '\0';
+  cases.emplace_back("zero.vtu", zero);
   for (const auto& [name, content] : cases) {
     write_bytes(dir / name, content);
     testing::internal::CaptureStderr();
@@ -336,7 +352,8 @@ TEST(PvdIo, RoundTripAndErrors) {
   io::PvdEntries e = {{0.0, "f0000.vtu"}, {1.0 / 30.0, "frames/f0001.vtu"}, {2.5, "a&b \"c\".vtu"}};
   io::write_pvd(dir / "hand.pvd", e);
   EXPECT_EQ(io::read_pvd(dir / "hand.pvd"), e);
-  io::write_text_file(dir / "mesh.pvd", "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\">\n");
+  io::write_text_file(dir / "mesh.pvd",
+                      "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\">\n");
   expect_error([&] { io::read_pvd(dir / "mesh.pvd"); }, {"mesh.pvd", "not a ParaView collection"});
   const std::string text = read_bytes(dir / "hand.pvd");
   io::write_text_file(dir / "cut.pvd", text.substr(0, text.size() - 40));
