@@ -1,2 +1,3 @@
 hand_add_tool(hinfo)
 hand_add_tool(hphantom)
+hand_add_tool(hseg)

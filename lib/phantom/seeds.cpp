@@ -1,5 +1,5 @@
-// Seed strokes as a person draws them in ITK-SNAP: a few short strokes inside each bone's
-// cancellous core on a few slices, and background strokes around it (cortical shell,
+// Seed strokes as a person draws them in ITK-SNAP: a stroke along each bone's cancellous
+// core on each of three slices, and background strokes around it (cortical shell,
 // tendons, fat) and in muscle and joint gaps. No seed contradicts the truth: bone strokes
 // stay where the truth cancellous label is that bone (with a margin), background strokes
 // where no cancellous label is.
@@ -60,47 +60,69 @@ Volume make_seeds(const Scene& scene, const PoseImages& img, const std::vector<i
         ++st.bone_voxels;
     }
   };
-  // A straight stroke through (i, j) on slice k along (di, dj), up to `half` voxels each
+  // Slices are taken across the axis along which a bone is thinnest, so that it shows long
+  // in them, as a person picks the view to stroke a bone in. In-plane coordinates (a, b) and
+  // slice s map to voxel indices through the axis permutation.
+  struct Plane {
+    int ax, u, w;
+    Eigen::Vector3i voxel(int a, int b, int s) const {
+      Eigen::Vector3i p;
+      p[u] = a;
+      p[w] = b;
+      p[ax] = s;
+      return p;
+    }
+  };
+  using Ok = std::function<bool(const Eigen::Vector3i&)>;
+  // A straight stroke through (a, b) on slice s along (da, db), up to `half` voxels each
   // way, kept while `ok` holds.
-  auto stroke = [&](int i, int j, int k, double di, double dj, int half, float label,
-                    const std::function<bool(int, int, int)>& ok) {
+  auto stroke = [&](const Plane& pl, int a, int b, int s, double da, double db, int half, float label,
+                    const Ok& ok) {
     int drawn = 0;
     for (int dir : {-1, 1})
       for (int t = (dir < 0 ? 0 : 1); t <= half; ++t) {
-        int a = static_cast<int>(std::lround(i + dir * t * di)), b = static_cast<int>(std::lround(j + dir * t * dj));
-        if (!canc.contains(a, b, k) || !ok(a, b, k)) break;
-        put(a, b, k, label);
+        Eigen::Vector3i p = pl.voxel(static_cast<int>(std::lround(a + dir * t * da)),
+                                     static_cast<int>(std::lround(b + dir * t * db)), s);
+        if (!canc.contains(p.x(), p.y(), p.z()) || !ok(p)) break;
+        put(p.x(), p.y(), p.z(), label);
         ++drawn;
       }
     return drawn;
   };
 
-  for (int b = 0; b < nb; ++b) {
-    if (box[b].empty()) {
+  for (int bi = 0; bi < nb; ++bi) {
+    const SliceBox& bx = box[bi];
+    if (bx.empty()) {
       ++st.bones_without_seeds;
       continue;
     }
-    const float label = static_cast<float>(labels[b]);
-    auto deep_inside = [&](double depth) {
-      return [&, depth](int i, int j, int k) {
-        return canc.at(i, j, k) == label && scene.bone_cancellous(b, canc.world(i, j, k)) < -depth;
+    const float label = static_cast<float>(labels[bi]);
+    Eigen::Vector3i ext = bx.hi - bx.lo;
+    Plane pl;
+    ext.minCoeff(&pl.ax);
+    pl.u = (pl.ax + 1) % 3;
+    pl.w = (pl.ax + 2) % 3;
+    auto deep_inside = [&](double depth) -> Ok {
+      return [&, depth](const Eigen::Vector3i& p) {
+        return canc.at(p.x(), p.y(), p.z()) == label &&
+               scene.bone_cancellous(bi, canc.world(p.x(), p.y(), p.z())) < -depth;
       };
     };
-    auto in_cortex = [&](int i, int j, int k) {
-      Eigen::Vector3d p = canc.world(i, j, k);
-      return full.at(i, j, k) == label && canc.at(i, j, k) == 0.f &&
-             scene.bone_outer(b, p) < -0.15 && scene.bone_cancellous(b, p) > 0.15;
+    const Ok in_cortex = [&](const Eigen::Vector3i& q) {
+      Eigen::Vector3d p = canc.world(q.x(), q.y(), q.z());
+      return full.at(q.x(), q.y(), q.z()) == label && canc.at(q.x(), q.y(), q.z()) == 0.f &&
+             scene.bone_outer(bi, p) < -0.15 && scene.bone_cancellous(bi, p) > 0.15;
     };
     int bone_strokes = 0;
     for (double frac : {0.3, 0.5, 0.7}) {
-      int k = box[b].lo.z() + static_cast<int>(std::lround(frac * (box[b].hi.z() - box[b].lo.z())));
+      int s = bx.lo[pl.ax] + static_cast<int>(std::lround(frac * (bx.hi[pl.ax] - bx.lo[pl.ax])));
       // The bone's deep cancellous voxels on this slice, their centroid and main direction.
       std::vector<Eigen::Vector2d> pts;
       for (double depth : {0.6, 0.3}) {
-        auto ok = deep_inside(depth);
-        for (int j = box[b].lo.y(); j <= box[b].hi.y(); ++j)
-          for (int i = box[b].lo.x(); i <= box[b].hi.x(); ++i)
-            if (ok(i, j, k)) pts.emplace_back(i, j);
+        Ok ok = deep_inside(depth);
+        for (int b = bx.lo[pl.w]; b <= bx.hi[pl.w]; ++b)
+          for (int a = bx.lo[pl.u]; a <= bx.hi[pl.u]; ++a)
+            if (ok(pl.voxel(a, b, s))) pts.emplace_back(a, b);
         if (!pts.empty()) break;
       }
       if (pts.empty()) continue;
@@ -114,34 +136,42 @@ Volume make_seeds(const Scene& scene, const PoseImages& img, const std::vector<i
       const Eigen::Vector2d* start = &pts[0];
       for (const auto& q : pts)
         if ((q - c).squaredNorm() < (*start - c).squaredNorm()) start = &q;
-      auto ok = deep_inside(0.3);
-      if (stroke(static_cast<int>((*start)[0]), static_cast<int>((*start)[1]), k, dir[0], dir[1],
-                 std::max(2, static_cast<int>(4.0 * 0.5 / h)), label, ok) > 0)
+      // Along the bone, as a person strokes it: over about 90% of its length on this slice.
+      double lo = 1e9, hi = -1e9;
+      for (const auto& q : pts) {
+        double t = (q - c).dot(dir);
+        lo = std::min(lo, t);
+        hi = std::max(hi, t);
+      }
+      if (stroke(pl, static_cast<int>((*start)[0]), static_cast<int>((*start)[1]), s, dir[0], dir[1],
+                 std::max(2, static_cast<int>(0.45 * (hi - lo))), label, deep_inside(0.3)) > 0)
         ++bone_strokes;
 
       // Background around the bone on the same slice: two cortical strokes and two in the
       // tendons or fat next to it, as a person outlines a bone's neighbourhood.
       std::vector<Eigen::Vector2i> cortex, around;
       int pad = static_cast<int>(std::ceil(3.0 / h));
-      for (int j = box[b].lo.y() - pad; j <= box[b].hi.y() + pad; ++j)
-        for (int i = box[b].lo.x() - pad; i <= box[b].hi.x() + pad; ++i) {
-          if (!canc.contains(i, j, k)) continue;
-          if (in_cortex(i, j, k)) cortex.emplace_back(i, j);
-          int t = static_cast<int>(tissue.at(i, j, k));
-          if ((t == kTendon || t == kFat || t == kCartilage) && canc.at(i, j, k) == 0.f &&
-              full.at(i, j, k) == 0.f)
-            around.emplace_back(i, j);
+      for (int b = bx.lo[pl.w] - pad; b <= bx.hi[pl.w] + pad; ++b)
+        for (int a = bx.lo[pl.u] - pad; a <= bx.hi[pl.u] + pad; ++a) {
+          Eigen::Vector3i p = pl.voxel(a, b, s);
+          if (!canc.contains(p.x(), p.y(), p.z())) continue;
+          if (in_cortex(p)) cortex.emplace_back(a, b);
+          int t = static_cast<int>(tissue.at(p.x(), p.y(), p.z()));
+          if ((t == kTendon || t == kFat || t == kCartilage) && canc.at(p.x(), p.y(), p.z()) == 0.f &&
+              full.at(p.x(), p.y(), p.z()) == 0.f)
+            around.emplace_back(a, b);
         }
       for (int n = 0; n < 2 && !cortex.empty(); ++n) {
         const auto& q = cortex[rnd() % cortex.size()];
-        stroke(q.x(), q.y(), k, dir[0], dir[1], 1, 1.f, in_cortex);
+        stroke(pl, q.x(), q.y(), s, dir[0], dir[1], 1, 1.f, in_cortex);
       }
       for (int n = 0; n < 2 && !around.empty(); ++n) {
         const auto& q = around[rnd() % around.size()];
-        int t0 = static_cast<int>(tissue.at(q.x(), q.y(), k));
-        stroke(q.x(), q.y(), k, dir[0], dir[1], 2, 1.f, [&](int i, int j, int kk) {
-          return static_cast<int>(tissue.at(i, j, kk)) == t0 && canc.at(i, j, kk) == 0.f &&
-                 full.at(i, j, kk) == 0.f;
+        Eigen::Vector3i p0 = pl.voxel(q.x(), q.y(), s);
+        int t0 = static_cast<int>(tissue.at(p0.x(), p0.y(), p0.z()));
+        stroke(pl, q.x(), q.y(), s, dir[0], dir[1], 2, 1.f, [&](const Eigen::Vector3i& p) {
+          return static_cast<int>(tissue.at(p.x(), p.y(), p.z())) == t0 && canc.at(p.x(), p.y(), p.z()) == 0.f &&
+                 full.at(p.x(), p.y(), p.z()) == 0.f;
         });
       }
     }
@@ -166,9 +196,10 @@ Volume make_seeds(const Scene& scene, const PoseImages& img, const std::vector<i
       int j = static_cast<int>((v / tissue.dims.x()) % tissue.dims.y());
       int k = static_cast<int>(v / (static_cast<std::size_t>(tissue.dims.x()) * tissue.dims.y()));
       bool along_i = rnd() & 1;
-      stroke(i, j, k, along_i ? 1 : 0, along_i ? 0 : 1, 3, 1.f, [&](int a, int b, int c) {
-        return static_cast<int>(tissue.at(a, b, c)) == q.t && canc.at(a, b, c) == 0.f &&
-               full.at(a, b, c) == 0.f;
+      const Plane xy{2, 0, 1};
+      stroke(xy, i, j, k, along_i ? 1 : 0, along_i ? 0 : 1, 3, 1.f, [&](const Eigen::Vector3i& p) {
+        return static_cast<int>(tissue.at(p.x(), p.y(), p.z())) == q.t && canc.at(p.x(), p.y(), p.z()) == 0.f &&
+               full.at(p.x(), p.y(), p.z()) == 0.f;
       });
       ++st.background_strokes;
     }

@@ -1,0 +1,124 @@
+// hseg: bone label map from an MRI volume and seed strokes (random walker, per bone, in
+// parallel; conflicts solved again).
+#include <filesystem>
+
+#include "hand/cli/tool.h"
+#include "hand/core/error.h"
+#include "hand/core/log.h"
+#include "hand/io/json.h"
+#include "hand/io/output.h"
+#include "hand/io/volume_io.h"
+#include "hand/rig/skeleton.h"
+#include "hand/seg/label_files.h"
+#include "hand/seg/segment.h"
+
+namespace fs = std::filesystem;
+using namespace hand;
+
+int main(int argc, char** argv) {
+  cli::Tool tool("hseg", "Segment the bones of a hand MRI from seed strokes (random walker)");
+  std::string mri_path, seeds_path, out_path, subject, pose = "p00", mode = "cancellous";
+  std::string skeleton_path, init_path, overlays_dir, prob_dir, solver = "cg";
+  bool incremental = false, no_overlays = false;
+  seg::SegmentOptions o;
+  auto& app = tool.app();
+  app.add_option("--mri", mri_path, "MRI volume (.nii.gz, ...)");
+  app.add_option("--seeds", seeds_path, "Seed label map: 0 unlabeled, 1 background, bone labels");
+  app.add_option("-o,--out", out_path, "Output label map");
+  app.add_option("--subject", subject, "Subject folder: reads mri/POSE, seeds/POSE, writes seg/");
+  app.add_option("--pose", pose, "Pose in subject mode")->capture_default_str();
+  app.add_option("--mode", mode, "cancellous (every pose) or full (neutral pose)")->capture_default_str();
+  app.add_option("--skeleton", skeleton_path, "Skeleton (default: SUBJECT/skeleton.json or share/)");
+  app.add_option("--beta", o.beta, "Edge weight contrast")->capture_default_str();
+  app.add_option("--margin", o.margin_mm, "Box around each bone's seeds, mm")->capture_default_str();
+  app.add_option("--solver", solver, "cg or cholmod")->capture_default_str();
+  app.add_option("--tolerance", o.tolerance, "CG relative residual")->capture_default_str();
+  app.add_option("--init", init_path,
+                 "Previous label map of the same volume (and its .json record): bones whose "
+                 "seeds did not change keep their voxels");
+  app.add_flag("--incremental", incremental, "Subject mode: --init from the existing output");
+  app.add_option("--overlays", overlays_dir, "Folder for one PNG per bone (default beside the output)");
+  app.add_flag("--no-overlays", no_overlays, "No PNG overlays");
+  app.add_option("--probabilities", prob_dir, "Folder for per-bone probability volumes (cropped)");
+  app.add_flag("--strict", o.strict, "A bone of the skeleton without seeds is an error");
+  return tool.run(argc, argv, [&] {
+    if (mode != "cancellous" && mode != "full") throw CLI::ValidationError("--mode", "cancellous or full");
+    if (mode == "full")
+      throw Error("--mode full", "the cortical (watershed) stage is not implemented yet; "
+                                 "segment with --mode cancellous");
+    o.solver = seg::parse_solver(solver);
+    o.keep_probabilities = !prob_dir.empty();
+    if (!subject.empty()) {
+      fs::path s(subject);
+      if (mri_path.empty()) mri_path = (s / "mri" / (pose + ".nii.gz")).string();
+      if (seeds_path.empty()) seeds_path = (s / "seeds" / (pose + ".nii.gz")).string();
+      if (out_path.empty()) out_path = (s / "seg" / (pose + "-" + mode + ".nii.gz")).string();
+      if (skeleton_path.empty() && fs::exists(s / "skeleton.json")) skeleton_path = (s / "skeleton.json").string();
+      if (incremental && init_path.empty() && fs::exists(out_path)) init_path = out_path;
+    }
+    if (mri_path.empty() || seeds_path.empty() || out_path.empty())
+      throw CLI::ValidationError("inputs", "give --subject, or --mri, --seeds and --out");
+    rig::Skeleton skeleton = skeleton_path.empty() ? rig::default_skeleton() : rig::load_skeleton(skeleton_path);
+    Volume mri = io::read_volume(mri_path);
+    Volume seeds = io::read_volume(seeds_path);
+    seg::check_segmentation_input(mri, seeds, mri_path, seeds_path);
+
+    std::string stem = out_path;
+    for (const char* ext : {".nii.gz", ".nii", ".mha", ".mhd", ".vti"})
+      if (io::extension(stem) == ext) stem = stem.substr(0, stem.size() - std::string(ext).size());
+    seg::PreviousRun previous;
+    Volume init;
+    if (!init_path.empty()) {
+      init = io::read_volume(init_path);
+      std::string init_stem = init_path.substr(0, init_path.size() - io::extension(init_path).size());
+      if (fs::exists(init_stem + ".json")) previous.record = io::read_json(init_stem + ".json");
+      else log::warn(init_stem + ".json: no record of the previous run, every bone is solved again");
+      previous.labels = &init;
+    }
+
+    seg::SegmentSummary S;
+    std::vector<seg::BoneProbability> probs;
+    Volume labels = seg::segment_bones(mri, seeds, skeleton, o, &S, init_path.empty() ? nullptr : &previous,
+                                       o.keep_probabilities ? &probs : nullptr);
+    bool all_converged = true;
+    for (const auto& b : S.bones) all_converged &= b.converged;
+
+    io::write_volume(out_path, labels);
+    io::write_json(stem + ".json", seg::segmentation_record(o, S));
+    seg::write_itksnap_labels((fs::path(out_path).parent_path() / "labels.txt").string(), skeleton);
+    if (!no_overlays) {
+      std::string dir = overlays_dir.empty() ? stem + "-overlays" : overlays_dir;
+      for (const auto& b : S.bones) {
+        if (b.voxels == 0) continue;
+        io::write_image(dir + "/" + b.name + ".png", seg::label_overlay(mri, labels, b.label));
+      }
+    }
+    for (const auto& p : probs) {
+      int b = skeleton.bone_with_label(p.label);
+      io::write_volume(prob_dir + "/" + skeleton.bones[b].name + ".nii.gz", p.probability);
+    }
+
+    nlohmann::json bones = nlohmann::json::array();
+    for (const auto& b : S.bones)
+      bones.push_back({{"name", b.name}, {"label", b.label}, {"voxels", b.voxels}, {"seed_voxels", b.seed_voxels},
+                       {"unknowns", b.unknowns}, {"iterations", b.iterations}, {"residual", b.residual},
+                       {"converged", b.converged}, {"reused", b.reused}, {"skipped", b.skipped},
+                       {"seconds", b.seconds}});
+    tool.summary().set("bones", bones);
+    tool.summary().set("solver", solver);
+    tool.summary().set("beta", o.beta);
+    tool.summary().set("solved", S.solved);
+    tool.summary().set("reused", S.reused);
+    tool.summary().set("conflict_voxels", S.conflict_voxels);
+    tool.summary().set("conflict_regions", S.conflict_regions);
+    tool.summary().time("segment", S.seconds);
+    tool.set_result_line(log::str("hseg: ", out_path, ": ", S.solved, " bones solved, ", S.reused, " reused, ",
+                                  S.conflict_voxels, " conflict voxels in ", S.conflict_regions,
+                                  " regions, ", S.seconds, " s"));
+    if (!all_converged) {
+      log::warn("some random walks did not reach the tolerance (see --summary)");
+      return static_cast<int>(kExitNotConverged);
+    }
+    return 0;
+  });
+}

@@ -1,0 +1,56 @@
+#pragma once
+// Graph-Laplacian (random-walker) segmentation [Grady 2006] on a box of a volume.
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+namespace hand::seg {
+
+enum class Solver {
+  Cholmod,            ///< sparse Cholesky (CHOLMOD supernodal): one factorisation, K solves
+  ConjugateGradient,  ///< CG with an incomplete-Cholesky preconditioner, warm-started
+};
+Solver parse_solver(const std::string& name);  ///< "cholmod" | "cg"; throws hand::Error
+const char* solver_name(Solver s);
+
+/// The Laplace problem on a 6-connected grid: edge weights
+/// \f[ w_{ij} = \frac{1}{h_{ij}^2} \exp\left(-\beta (g_i - g_j)^2\right) \f]
+/// on normalised intensities g (h_ij: voxel spacing along the edge, so anisotropic grids
+/// approximate the same continuous problem). For each class c the probabilities x solve
+/// \f[ L_U x_U = -B^T x_M^{(c)} \f]
+/// with x_M = 1 on the seeds of c and 0 on the other seeds [Grady 2006, eq. 10].
+struct WalkerProblem {
+  Eigen::Vector3i dims;                ///< box size in voxels
+  Eigen::Vector3d spacing{1, 1, 1};    ///< mm
+  const float* intensity = nullptr;    ///< normalised g, x fastest, dims.prod() values
+  const int* seeds = nullptr;          ///< 0 free, 1..classes a seed of that class, -1 not in the domain
+  int classes = 2;
+  double beta = 100;
+};
+
+struct WalkerOptions {
+  Solver solver = Solver::ConjugateGradient;
+  double tolerance = 1e-4;      ///< CG: relative residual
+  int max_iterations = 3000;    ///< CG
+  /// CG warm start: for each free voxel, an initial probability per class (classes values
+  /// per voxel, same layout as the output); empty for a cold start.
+  std::vector<float> initial;
+};
+
+struct WalkerResult {
+  /// classes probabilities per voxel (x fastest, class fastest within a voxel); seeds have
+  /// 1 for their class and 0 elsewhere.
+  std::vector<float> probability;
+  int unknowns = 0;
+  int iterations = 0;   ///< CG iterations, summed over classes (0 for CHOLMOD)
+  double residual = 0;  ///< largest relative residual over classes
+  bool converged = true;
+  double seconds = 0;
+};
+
+/// Solves one problem. Two classes: one system (the second class is 1 - the first).
+/// Throws hand::Error for inconsistent input (no seeds of some class is allowed: its
+/// probability is 0 everywhere).
+WalkerResult solve_random_walker(const WalkerProblem& problem, const WalkerOptions& options = {});
+
+}  // namespace hand::seg
