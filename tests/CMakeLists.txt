@@ -46,6 +46,17 @@ add_test(NAME fixture.phantom
           --skin-facet 1.0 --truth-skin-facet 1.5)
 set_tests_properties(fixture.phantom PROPERTIES FIXTURES_SETUP phantom TIMEOUT 1200
   ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share")
+# The paper's 0.5 mm voxels, default noise and bias, neutral and fist: for accuracy targets.
+# Both subjects set up the one fixture "phantom" (a list would not survive gtest_discover_tests).
+set(HAND_FIXTURE_SUBJECT05 ${CMAKE_CURRENT_BINARY_DIR}/fixture/subject05)
+add_test(NAME fixture.phantom05
+  COMMAND hphantom ${HAND_FIXTURE_SUBJECT05} --force --quiet --voxel 0.5 --poses 2
+          --skin-facet 1.5 --truth-skin-facet 3)
+# It also sets up fixture "phantom", so that the phantom tests (which read both subjects)
+# need to require only that one: gtest_discover_tests splits a list-valued property
+# ("phantom;phantom05") into separate arguments and loses the properties after it.
+set_tests_properties(fixture.phantom05 PROPERTIES FIXTURES_SETUP "phantom;phantom05" TIMEOUT 1200
+  ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share")
 file(GLOB phantom_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/phantom/*.cpp)
 add_executable(hand_phantom_tests ${phantom_srcs})
 target_link_libraries(hand_phantom_tests PRIVATE hand::core GTest::gtest GTest::gtest_main
@@ -53,7 +64,8 @@ target_link_libraries(hand_phantom_tests PRIVATE hand::core GTest::gtest GTest::
 target_include_directories(hand_phantom_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/unit
   ${PROJECT_SOURCE_DIR}/lib/phantom)
 target_compile_definitions(hand_phantom_tests PRIVATE
-  HAND_FIXTURE_SUBJECT="${HAND_FIXTURE_SUBJECT}")
+  HAND_FIXTURE_SUBJECT="${HAND_FIXTURE_SUBJECT}"
+  HAND_FIXTURE_SUBJECT05="${HAND_FIXTURE_SUBJECT05}")
 hand_warnings(hand_phantom_tests)
 gtest_discover_tests(hand_phantom_tests DISCOVERY_TIMEOUT 60
   PROPERTIES FIXTURES_REQUIRED phantom ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share"

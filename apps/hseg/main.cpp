@@ -44,8 +44,8 @@ int main(int argc, char** argv) {
   return tool.run(argc, argv, [&] {
     if (mode != "cancellous" && mode != "full") throw CLI::ValidationError("--mode", "cancellous or full");
     if (mode == "full")
-      throw Error("--mode full", "the cortical (watershed) stage is not implemented yet; "
-                                 "segment with --mode cancellous");
+      throw CLI::ValidationError("--mode full", "the cortical (watershed) stage is not implemented "
+                                                "yet; segment with --mode cancellous");
     o.solver = seg::parse_solver(solver);
     o.keep_probabilities = !prob_dir.empty();
     if (!subject.empty()) {

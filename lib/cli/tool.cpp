@@ -49,6 +49,9 @@ int Tool::run(int argc, char** argv, const std::function<int()>& body) {
     log::error(e.what());
     code = kExitNotConverged;
     status = std::string("quality check failed: ") + e.what();
+  } catch (const CLI::Error& e) {  // a usage problem found after parsing
+    log::error(e.what());
+    return kExitUsage;
   } catch (const std::bad_alloc&) {
     log::error("out of memory");
     return kExitInternal;

@@ -36,7 +36,7 @@ class Summary {
 ///   }
 ///
 /// run() parses, sets the log level, calls `body`, and maps outcomes to exit codes:
-/// usage errors 1, hand::Error 2, hand::QualityError 3, anything else 4. --summary is
+/// usage errors 1 (also CLI::Error thrown by the body), hand::Error 2, hand::QualityError 3, anything else 4. --summary is
 /// written (staged) after the body returns, also for exit code 3, never for 1, 2 or 4.
 class Tool {
  public:

@@ -1,0 +1,205 @@
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "hand/core/error.h"
+#include "hand/seg/random_walker.h"
+#include "hand/seg/segment.h"
+
+using namespace hand;
+using namespace hand::seg;
+
+namespace {
+struct Grid {
+  Eigen::Vector3i dims;
+  std::vector<float> g;
+  std::vector<int> seeds;
+  explicit Grid(Eigen::Vector3i d) : dims(d), g(d.prod(), 0.f), seeds(d.prod(), 0) {}
+  std::size_t at(int i, int j, int k) const { return i + dims.x() * (j + static_cast<std::size_t>(dims.y()) * k); }
+  WalkerProblem problem(int classes = 2, double beta = 100, Eigen::Vector3d spacing = {1, 1, 1}) const {
+    WalkerProblem P;
+    P.dims = dims;
+    P.spacing = spacing;
+    P.intensity = g.data();
+    P.seeds = seeds.data();
+    P.classes = classes;
+    P.beta = beta;
+    return P;
+  }
+};
+}  // namespace
+
+TEST(RandomWalker, ConstantSeedsGiveAConstantSolution) {
+  // The graph Laplacian annihilates constants: seeds of one class only -> 1 everywhere.
+  Grid G({9, 7, 5});
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(0, 1);
+  for (auto& x : G.g) x = u(rng);
+  G.seeds[G.at(0, 0, 0)] = 1;
+  G.seeds[G.at(8, 6, 4)] = 1;
+  for (Solver s : {Solver::ConjugateGradient, Solver::Cholmod}) {
+    WalkerOptions o;
+    o.solver = s;
+    o.tolerance = 1e-10;
+    WalkerResult r = solve_random_walker(G.problem(), o);
+    for (std::size_t v = 0; v < G.g.size(); ++v) EXPECT_NEAR(r.probability[2 * v], 1.0, 1e-6);
+  }
+}
+
+TEST(RandomWalker, UniformIntensityIsHarmonicEvenWithAnisotropicSpacing) {
+  // Seeds on the two z faces of a uniform box: the probability is linear in z, whatever the
+  // spacing (the 1/h² weights make the discrete problem the continuous one).
+  Grid G({4, 5, 11});
+  for (int j = 0; j < 5; ++j)
+    for (int i = 0; i < 4; ++i) {
+      G.seeds[G.at(i, j, 0)] = 1;
+      G.seeds[G.at(i, j, 10)] = 2;
+    }
+  WalkerOptions o;
+  o.tolerance = 1e-12;
+  WalkerResult r = solve_random_walker(G.problem(2, 100, {0.5, 0.5, 2.0}), o);
+  for (int k = 0; k <= 10; ++k) EXPECT_NEAR(r.probability[2 * G.at(2, 3, k)], 1.0 - k / 10.0, 1e-6) << k;  // stored as float
+}
+
+TEST(RandomWalker, BrightCubeIsSegmentedAndSolversAgree) {
+  Grid G({24, 24, 24});
+  std::mt19937 rng(5);
+  std::normal_distribution<float> noise(0, 0.03f);
+  auto inside = [](int i, int j, int k) { return i >= 6 && i < 18 && j >= 8 && j < 16 && k >= 5 && k < 19; };
+  for (int k = 0; k < 24; ++k)
+    for (int j = 0; j < 24; ++j)
+      for (int i = 0; i < 24; ++i) G.g[G.at(i, j, k)] = (inside(i, j, k) ? 0.9f : 0.1f) + noise(rng);
+  G.seeds[G.at(12, 12, 12)] = 1;
+  G.seeds[G.at(1, 1, 1)] = 2;
+  G.seeds[G.at(22, 20, 3)] = 2;
+  WalkerOptions cg, ch;
+  cg.tolerance = 1e-8;
+  ch.solver = Solver::Cholmod;
+  WalkerResult a = solve_random_walker(G.problem(), cg), b = solve_random_walker(G.problem(), ch);
+  int wrong = 0;
+  double diff = 0;
+  for (int k = 0; k < 24; ++k)
+    for (int j = 0; j < 24; ++j)
+      for (int i = 0; i < 24; ++i) {
+        std::size_t v = G.at(i, j, k);
+        wrong += (a.probability[2 * v] > 0.5f) != inside(i, j, k);
+        diff = std::max(diff, static_cast<double>(std::abs(a.probability[2 * v] - b.probability[2 * v])));
+      }
+  EXPECT_EQ(wrong, 0);
+  EXPECT_LT(diff, 1e-4);
+  EXPECT_GT(a.iterations, 0);
+  EXPECT_TRUE(a.converged);
+}
+
+TEST(RandomWalker, MultiLabelSumsToOneAndOutsideVoxelsAreCut) {
+  Grid G({12, 4, 4});
+  for (int k = 0; k < 4; ++k)
+    for (int j = 0; j < 4; ++j) {
+      G.seeds[G.at(0, j, k)] = 1;
+      G.seeds[G.at(11, j, k)] = 2;
+      G.seeds[G.at(5, j, k)] = -1;  // a wall outside the domain between the two halves
+    }
+  G.seeds[G.at(8, 1, 1)] = 3;
+  WalkerOptions o;
+  o.tolerance = 1e-10;
+  WalkerResult r = solve_random_walker(G.problem(3), o);
+  for (int i = 1; i < 5; ++i) EXPECT_NEAR(r.probability[3 * G.at(i, 2, 2)], 1.0, 1e-6) << i;  // left: class 1 only
+  for (int i = 6; i < 11; ++i) {
+    const float* p = &r.probability[3 * G.at(i, 2, 2)];
+    EXPECT_NEAR(p[0], 0.0, 1e-6);
+    EXPECT_NEAR(p[0] + p[1] + p[2], 1.0, 1e-6);
+  }
+}
+
+TEST(RandomWalker, BadProblemsAreErrors) {
+  Grid G({3, 3, 3});
+  EXPECT_THROW(solve_random_walker(G.problem()), Error);  // no seeds
+  G.seeds[0] = 7;
+  EXPECT_THROW(solve_random_walker(G.problem()), Error);  // class out of range
+  EXPECT_THROW(parse_solver("lu"), Error);
+}
+
+namespace {
+// Two bright bars (bones 2 and 3) with a dark shell, a dark gap between them.
+struct TwoBones {
+  Volume mri, seeds;
+  rig::Skeleton skeleton;
+  TwoBones() : mri({40, 20, 20}, {0.5, 0.5, 0.5}, 0.05f), seeds({40, 20, 20}, {0.5, 0.5, 0.5}, 0.f) {
+    seeds.kind = VoxelKind::Label;
+    std::mt19937 rng(9);
+    std::normal_distribution<float> noise(0, 0.03f);
+    for (int k = 0; k < 20; ++k)
+      for (int j = 0; j < 20; ++j)
+        for (int i = 0; i < 40; ++i) {
+          bool shell = j >= 5 && j < 15 && k >= 5 && k < 15 && ((i >= 3 && i < 19) || (i >= 21 && i < 37));
+          bool core = j >= 6 && j < 14 && k >= 6 && k < 14 && ((i >= 4 && i < 18) || (i >= 22 && i < 36));
+          mri.at(i, j, k) = (core ? 0.9f : shell ? 0.05f : 0.6f) + noise(rng);
+        }
+    for (int i = 6; i < 16; ++i) seeds.at(i, 10, 10) = 2;
+    for (int i = 24; i < 34; ++i) seeds.at(i, 10, 10) = 3;
+    for (int i = 0; i < 40; ++i) seeds.at(i, 2, 2) = 1;
+    skeleton = rig::skeleton_from_json(
+        nlohmann::json::parse(R"({"bones": [{"name": "r", "label": 2, "parent": null},
+                                            {"name": "c", "label": 3, "parent": "r"},
+                                            {"name": "x", "label": 4, "parent": "r"}]})"),
+        "two bones");
+  }
+};
+}  // namespace
+
+TEST(SegmentBones, TwoBonesSeparatedByTheirShells) {
+  TwoBones T;
+  SegmentOptions o;
+  o.margin_mm = 6;
+  SegmentSummary S;
+  Volume labels = segment_bones(T.mri, T.seeds, T.skeleton, o, &S);
+  int wrong = 0;
+  for (int k = 0; k < 20; ++k)
+    for (int j = 0; j < 20; ++j)
+      for (int i = 0; i < 40; ++i) {
+        bool core = j >= 6 && j < 14 && k >= 6 && k < 14;
+        float want = core && i >= 4 && i < 18 ? 2.f : core && i >= 22 && i < 36 ? 3.f : 0.f;
+        wrong += labels.at(i, j, k) != want;
+      }
+  EXPECT_EQ(wrong, 0);
+  EXPECT_EQ(S.solved, 2);
+  EXPECT_TRUE(S.bones[2].skipped);  // bone x has no seeds: warned and skipped
+  o.strict = true;
+  EXPECT_THROW(segment_bones(T.mri, T.seeds, T.skeleton, o), Error);
+}
+
+TEST(SegmentBones, IncrementalRunReusesUnchangedBones) {
+  TwoBones T;
+  SegmentOptions o;
+  o.margin_mm = 4;
+  SegmentSummary S1, S2;
+  Volume first = segment_bones(T.mri, T.seeds, T.skeleton, o, &S1);
+  PreviousRun prev{&first, segmentation_record(o, S1)};
+  T.seeds.at(35, 10, 10) = 3;  // a new stroke voxel of bone 3, far from bone 2's domain
+  Volume second = segment_bones(T.mri, T.seeds, T.skeleton, o, &S2, &prev);
+  EXPECT_EQ(S2.reused, 1);
+  EXPECT_EQ(S2.solved, 1);
+  EXPECT_TRUE(S2.bones[0].reused);
+  EXPECT_FALSE(S2.bones[1].reused);
+}
+
+TEST(SegmentBones, BadInputIsNamed) {
+  TwoBones T;
+  Volume other({40, 20, 21}, {0.5, 0.5, 0.5});
+  EXPECT_THROW(check_segmentation_input(T.mri, other, "m.nii", "s.nii"), Error);
+  Volume moved = T.seeds;
+  moved.origin.x() += 3;
+  try {
+    check_segmentation_input(T.mri, moved, "m.nii", "s.nii");
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("s.nii"), std::string::npos);
+  }
+  Volume nan = T.mri;
+  nan.at(1, 1, 1) = std::nanf("");
+  EXPECT_THROW(check_segmentation_input(nan, T.seeds, "m.nii", "s.nii"), Error);
+  Volume empty;
+  EXPECT_THROW(check_segmentation_input(empty, empty, "m.nii", "s.nii"), Error);
+  T.seeds.at(0, 0, 0) = 9;  // not a bone of the skeleton
+  EXPECT_THROW(segment_bones(T.mri, T.seeds, T.skeleton, SegmentOptions{}), Error);
+}
