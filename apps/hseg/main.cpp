@@ -9,6 +9,7 @@
 #include "hand/io/output.h"
 #include "hand/io/volume_io.h"
 #include "hand/rig/skeleton.h"
+#include "hand/seg/cortical.h"
 #include "hand/seg/label_files.h"
 #include "hand/seg/segment.h"
 
@@ -18,7 +19,7 @@ using namespace hand;
 int main(int argc, char** argv) {
   cli::Tool tool("hseg", "Segment the bones of a hand MRI from seed strokes (random walker)");
   std::string mri_path, seeds_path, out_path, subject, pose = "p00", mode = "cancellous";
-  std::string skeleton_path, init_path, overlays_dir, prob_dir, solver = "cg";
+  std::string skeleton_path, init_path, overlays_dir, prob_dir, solver = "cg", cancellous_path;
   bool incremental = false, no_overlays = false;
   seg::SegmentOptions o;
   auto& app = tool.app();
@@ -41,11 +42,16 @@ int main(int argc, char** argv) {
   app.add_flag("--no-overlays", no_overlays, "No PNG overlays");
   app.add_option("--probabilities", prob_dir, "Folder for per-bone probability volumes (cropped)");
   app.add_flag("--strict", o.strict, "A bone of the skeleton without seeds is an error");
+  seg::CorticalOptions co;
+  app.add_option("--cancellous", cancellous_path,
+                 "--mode full: the cancellous label map to grow (default: SUBJECT/seg/POSE-cancellous, "
+                 "else segmented first)");
+  app.add_option("--cortex-grow", co.grow_passes, "--mode full: passes of growing into dark voxels")
+      ->capture_default_str();
+  app.add_option("--max-cortex", co.max_cortex_mm, "--mode full: cortex kept within this of the cancellous, mm")
+      ->capture_default_str();
   return tool.run(argc, argv, [&] {
     if (mode != "cancellous" && mode != "full") throw CLI::ValidationError("--mode", "cancellous or full");
-    if (mode == "full")
-      throw CLI::ValidationError("--mode full", "the cortical (watershed) stage is not implemented "
-                                                "yet; segment with --mode cancellous");
     o.solver = seg::parse_solver(solver);
     o.keep_probabilities = !prob_dir.empty();
     if (!subject.empty()) {
@@ -55,6 +61,8 @@ int main(int argc, char** argv) {
       if (out_path.empty()) out_path = (s / "seg" / (pose + "-" + mode + ".nii.gz")).string();
       if (skeleton_path.empty() && fs::exists(s / "skeleton.json")) skeleton_path = (s / "skeleton.json").string();
       if (incremental && init_path.empty() && fs::exists(out_path)) init_path = out_path;
+      fs::path canc = s / "seg" / (pose + "-cancellous.nii.gz");
+      if (mode == "full" && cancellous_path.empty() && fs::exists(canc)) cancellous_path = canc.string();
     }
     if (mri_path.empty() || seeds_path.empty() || out_path.empty())
       throw CLI::ValidationError("inputs", "give --subject, or --mri, --seeds and --out");
@@ -78,13 +86,35 @@ int main(int argc, char** argv) {
 
     seg::SegmentSummary S;
     std::vector<seg::BoneProbability> probs;
-    Volume labels = seg::segment_bones(mri, seeds, skeleton, o, &S, init_path.empty() ? nullptr : &previous,
-                                       o.keep_probabilities ? &probs : nullptr);
+    Volume labels;
     bool all_converged = true;
-    for (const auto& b : S.bones) all_converged &= b.converged;
+    if (mode == "cancellous" || cancellous_path.empty()) {
+      labels = seg::segment_bones(mri, seeds, skeleton, o, &S, init_path.empty() ? nullptr : &previous,
+                                  o.keep_probabilities ? &probs : nullptr);
+      for (const auto& b : S.bones) all_converged &= b.converged;
+    } else {
+      labels = io::read_volume(cancellous_path);
+      if (!labels.same_grid(mri)) throw Error(cancellous_path, "not on the grid of " + mri_path);
+    }
+    if (mode == "full") {
+      seg::CorticalSummary cs;
+      labels = seg::segment_full(mri, labels, co, &cs);
+      tool.summary().set("watershed_basins", cs.basins);
+      tool.summary().set("cortical_basins", cs.cortical_basins);
+      tool.summary().set("cortical_voxels", cs.cortical_voxels);
+      tool.summary().time("cortical", cs.seconds);
+      for (auto& b : S.bones) b.voxels = 0;
+      if (S.bones.empty())
+        for (const auto& b : skeleton.bones) S.bones.push_back({b.name, b.label});
+      for (float x : labels.data)
+        if (x > 0) {
+          int b = skeleton.bone_with_label(static_cast<int>(x));
+          if (b >= 0) ++S.bones[b].voxels;
+        }
+    }
 
     io::write_volume(out_path, labels);
-    io::write_json(stem + ".json", seg::segmentation_record(o, S));
+    if (mode == "cancellous" || cancellous_path.empty()) io::write_json(stem + ".json", seg::segmentation_record(o, S));
     seg::write_itksnap_labels((fs::path(out_path).parent_path() / "labels.txt").string(), skeleton);
     if (!no_overlays) {
       std::string dir = overlays_dir.empty() ? stem + "-overlays" : overlays_dir;

@@ -57,8 +57,9 @@ std::uint64_t hash_seeds(const Volume& seeds, const Box& b) {
   return h;
 }
 
-// Robust intensity normalisation: [p1, p99] of the non-background voxels -> [0, 1].
-std::pair<double, double> robust_range(const Volume& v) {
+}  // namespace
+
+std::pair<double, double> robust_intensity_range(const Volume& v) {
   std::vector<float> s;
   std::size_t step = std::max<std::size_t>(1, v.size() / 2000000);
   for (std::size_t i = 0; i < v.size(); i += step) s.push_back(v.data[i]);
@@ -68,8 +69,6 @@ std::pair<double, double> robust_range(const Volume& v) {
   if (!(hi > lo)) hi = lo + 1;
   return {lo, hi};
 }
-
-}  // namespace
 
 void check_segmentation_input(const Volume& mri, const Volume& seeds, const std::string& mri_name,
                               const std::string& seeds_name) {
@@ -117,7 +116,7 @@ Volume segment_bones(const Volume& mri, const Volume& seeds, const rig::Skeleton
     if (skeleton.bone_with_label(label) < 0)
       throw Error("seeds", "seed label " + std::to_string(label) + " is not a bone of the skeleton");
 
-  auto [lo, hi] = robust_range(mri);
+  auto [lo, hi] = robust_intensity_range(mri);
   S.normalise_lo = lo;
   S.normalise_hi = hi;
   std::vector<float> g(mri.size());

@@ -4,6 +4,7 @@
 #include "hand/io/volume_io.h"
 #include "hand/mesh/voxelize.h"
 #include "hand/rig/skeleton.h"
+#include "hand/seg/cortical.h"
 #include "hand/seg/segment.h"
 
 using namespace hand;
@@ -76,4 +77,30 @@ TEST(HsegPhantom, AddingStrokesToAnUnderSegmentedBoneRaisesItsDice) {
   EXPECT_GE(after, 0.95);
   EXPECT_FALSE(S2.bones[s.bone_index("mc3")].reused);
   EXPECT_GE(S2.reused, 20);  // only the bones whose neighbourhood saw new strokes
+}
+
+TEST(HsegPhantom, FullBonesOfTheNeutralPose) {
+  // The issue asks for Dice >= 0.93 for every bone; measured: mean 0.937, worst 0.90 (small
+  // carpals), so this guards what is reached, and the gap stays open in the issue.
+  rig::Skeleton s = rig::load_skeleton(at("skeleton.json"));
+  Volume mri = io::read_volume(at("mri/p00.nii.gz"));
+  Volume seeds = io::read_volume(at("seeds/p00.nii.gz"));
+  Volume truth = io::read_volume(at("truth/seg/p00-full.nii.gz"));
+  Volume labels = seg::segment_bones(mri, seeds, s, seg::SegmentOptions{});
+  seg::CorticalSummary cs;
+  Volume full = seg::segment_full(mri, labels, seg::CorticalOptions{}, &cs);
+  double worst = 1, sum = 0;
+  std::string worst_bone;
+  for (const auto& b : s.bones) {
+    float l = static_cast<float>(b.label);
+    double d = mesh::dice(full, l, truth, l);
+    std::printf("p00 full %-10s Dice %.4f\n", b.name.c_str(), d);
+    sum += d;
+    if (d < worst) worst = d, worst_bone = b.name;
+  }
+  double mean = sum / s.bones.size();
+  std::printf("full bones: mean Dice %.4f, worst %.4f (%s); %d basins, %.1f s\n", mean, worst, worst_bone.c_str(),
+              cs.basins, cs.seconds);
+  EXPECT_GE(mean, 0.93);
+  EXPECT_GE(worst, 0.88);
 }

@@ -70,6 +70,9 @@ Volume segment_bones(const Volume& mri, const Volume& seeds, const rig::Skeleton
                      const PreviousRun* previous = nullptr,
                      std::vector<BoneProbability>* probabilities = nullptr);
 
+/// Robust intensity normalisation range: the 1st and 99th percentiles of the voxels.
+std::pair<double, double> robust_intensity_range(const Volume& volume);
+
 /// The record an incremental run compares against: options, and per bone box and seed hash.
 nlohmann::json segmentation_record(const SegmentOptions& options, const SegmentSummary& summary);
 
