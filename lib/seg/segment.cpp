@@ -230,6 +230,19 @@ Volume segment_bones(const Volume& mri, const Volume& seeds, const rig::Skeleton
                     near[x + static_cast<std::size_t>(d.x()) * (y + static_cast<std::size_t>(d.y()) * z)] = 1;
                 }
           }
+      // The domain's rim is background: the bone is taken to lie within the margin of its
+      // strokes, so a region with few background strokes cannot leak to the rim.
+      for (int k = 0; k < d.z(); ++k)
+        for (int j = 0; j < d.y(); ++j)
+          for (int i = 0; i < d.x(); ++i) {
+            std::size_t v = i + static_cast<std::size_t>(d.x()) * (j + static_cast<std::size_t>(d.y()) * k);
+            if (!near[v] || si[v] != 0) continue;
+            bool rim = i == 0 || j == 0 || k == 0 || i + 1 == d.x() || j + 1 == d.y() || k + 1 == d.z() ||
+                       !near[v - 1] || !near[v + 1] || !near[v - d.x()] || !near[v + d.x()] ||
+                       !near[v - static_cast<std::size_t>(d.x()) * d.y()] ||
+                       !near[v + static_cast<std::size_t>(d.x()) * d.y()];
+            if (rim) si[v] = 2;
+          }
       for (std::size_t v = 0; v < si.size(); ++v)
         if (!near[v]) si[v] = -1;
     }
