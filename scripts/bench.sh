@@ -28,7 +28,7 @@ if echo skimage | grep -qE "$filter" && [[ -x "$build/bench/hand_bench_seg" ]]; 
   bones="${HAND_BENCH_SKIMAGE_BONES:-}"  # empty: all 27 bones
   if ! python3 -c 'import sys' 2>/dev/null; then
     echo "skimage comparison skipped: no python3" > "$peer"
-  elif ! "$build/bench/hand_bench_seg" export "$export_dir" $bones 2>/dev/null; then
+  elif ! "$build/bench/hand_bench_seg" export "$export_dir" $bones; then
     echo "skimage comparison skipped: hand_bench_seg export failed" > "$peer"
   else
     rc=0

@@ -93,7 +93,7 @@ def main():
     hdr = ("bone", "unknowns", "ours s", "skimage s", "ratio", "CPU ratio", "Dice ours",
            "Dice skimage", "agree", "beta_sk")
     rows, tot = [], {"u": 0, "ours": 0.0, "sk": 0.0, "ours_cpu": 0.0, "sk_cpu": 0.0}
-    dices_ours, dices_sk, notes = [], [], []
+    dices_ours, dices_sk, notes, warned = [], [], [], {}
     for b in bones:
         name, dims = b["name"], b["dims"]
         g = load(name, "intensity.f32", np.float32, dims)
@@ -119,8 +119,8 @@ def main():
         unknowns = int(np.count_nonzero(labels == 0))
         if unknowns != b["unknowns"]:
             notes.append(f"{name}: {unknowns} free voxels here, {b['unknowns']} in ours")
-        if caught:
-            notes.append(f"{name}: skimage warned: {'; '.join(sorted(set(caught)))}")
+        for m in set(caught):
+            warned.setdefault(m, []).append(name)
         s_sk, c_sk = statistics.median(secs), statistics.median(cpu)
         s_ours, c_ours = b["ours_seconds"], b["ours_cpu_seconds"]
         d_ours = dice(ours, truth, b["truth_voxels_total"])
@@ -152,6 +152,8 @@ def main():
     print("(s: wall seconds; ratio: skimage / ours, wall; CPU ratio: the same in CPU seconds, "
           "steadier on a shared machine; Dice vs truth/seg/p00-cancellous of each bone's own "
           "two-label result, before merging; total Dice: mean; agree: Dice of ours vs skimage)")
+    for m, names in warned.items():
+        notes.append(f"skimage warned on {len(names)} bones ({' '.join(names)}): {m}")
     for n in notes:
         print("note:", n)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0

@@ -36,4 +36,38 @@ print(f"   seeds: {100 * max(x['seed_fraction'] for x in p):.3f}% of voxels at m
       f"{f['seconds']:.0f} s")
 PY
 echo "   pictures: $subject/mri/p00.png (neutral) ... p11.png"
+
+# 2. Segmentation (hseg) of every pose, full bones of the neutral pose, and bone meshes (hsurf).
+poses=$(cd "$subject/mri" && ls p??.nii.gz | sed 's/.nii.gz//')
+echo "-- hseg: cancellous bones of every pose, full bones of p00 (Dice against the phantom's truth)"
+for p in $poses; do
+  "$bin/hseg" --subject "$subject" --pose "$p" --truth --quiet --no-overlays --summary "$out/hseg-$p.json"
+done
+"$bin/hseg" --subject "$subject" --pose p00 --mode full --truth --quiet --summary "$out/hseg-p00-full.json"
+echo "-- hsurf: one mesh per bone and label map"
+for p in $poses; do
+  "$bin/hsurf" --subject "$subject" --pose "$p" --truth --quiet --summary "$out/hsurf-$p.json"
+done
+python3 - "$out" $poses <<'PY'
+import json, statistics, sys
+out, poses = sys.argv[1], sys.argv[2:]
+def fig(name): return json.load(open(f"{out}/{name}.json"))["figures"]
+worst, secs = [], []
+for p in poses:
+    f = json.load(open(f"{out}/hseg-{p}.json"))
+    worst.append(min(f["figures"]["dice"].values())); secs.append(f["timings"]["segment"])
+print(f"   hseg cancellous: worst bone Dice per pose {min(worst):.3f}..{max(worst):.3f}; "
+      f"median {statistics.median(secs):.1f} s per pose")
+d = fig("hseg-p00-full")["dice"]
+print(f"   hseg full (p00): mean Dice {statistics.mean(d.values()):.3f}, worst {min(d.values()):.3f}")
+tri, dist, haus = [], [], []
+for p in poses:
+    f = fig(f"hsurf-{p}")
+    tri.append(f["triangles"]); dist.append(f.get("distance_mean_mm", float("nan")))
+    haus.append(f.get("hausdorff_mm", float("nan")))
+print(f"   hsurf: {tri[0]} triangles in p00 (cancellous + full); mean distance to the truth meshes "
+      f"{min(dist):.3f}..{max(dist):.3f} mm per pose, Hausdorff up to {max(haus):.2f} mm")
+PY
+echo "   meshes: $subject/bones/pNN/cancellous/<bone>.obj, $subject/bones/p00/full/<bone>.obj"
+echo "   overlays: $subject/seg/p00-full-overlays/<bone>.png"
 echo "== results in $out"

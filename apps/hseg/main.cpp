@@ -8,6 +8,7 @@
 #include "hand/io/json.h"
 #include "hand/io/output.h"
 #include "hand/io/volume_io.h"
+#include "hand/mesh/voxelize.h"
 #include "hand/rig/skeleton.h"
 #include "hand/seg/cortical.h"
 #include "hand/seg/label_files.h"
@@ -20,7 +21,8 @@ int main(int argc, char** argv) {
   cli::Tool tool("hseg", "Segment the bones of a hand MRI from seed strokes (random walker)");
   std::string mri_path, seeds_path, out_path, subject, pose = "p00", mode = "cancellous";
   std::string skeleton_path, init_path, overlays_dir, prob_dir, solver = "cg", cancellous_path;
-  bool incremental = false, no_overlays = false;
+  bool incremental = false, no_overlays = false, truth = false;
+  std::string compare_path;
   seg::SegmentOptions o;
   auto& app = tool.app();
   app.add_option("--mri", mri_path, "MRI volume (.nii.gz, ...)");
@@ -41,6 +43,8 @@ int main(int argc, char** argv) {
   app.add_option("--overlays", overlays_dir, "Folder for one PNG per bone (default beside the output)");
   app.add_flag("--no-overlays", no_overlays, "No PNG overlays");
   app.add_option("--probabilities", prob_dir, "Folder for per-bone probability volumes (cropped)");
+  app.add_option("--compare", compare_path, "Reference label map: per-bone Dice in the summary");
+  app.add_flag("--truth", truth, "Subject mode: compare with SUBJECT/truth/seg/POSE-MODE (hphantom)");
   app.add_flag("--strict", o.strict, "A bone of the skeleton without seeds is an error");
   seg::CorticalOptions co;
   app.add_option("--cancellous", cancellous_path,
@@ -61,9 +65,11 @@ int main(int argc, char** argv) {
       if (out_path.empty()) out_path = (s / "seg" / (pose + "-" + mode + ".nii.gz")).string();
       if (skeleton_path.empty() && fs::exists(s / "skeleton.json")) skeleton_path = (s / "skeleton.json").string();
       if (incremental && init_path.empty() && fs::exists(out_path)) init_path = out_path;
+      if (truth && compare_path.empty()) compare_path = (s / "truth" / "seg" / (pose + "-" + mode + ".nii.gz")).string();
       fs::path canc = s / "seg" / (pose + "-cancellous.nii.gz");
       if (mode == "full" && cancellous_path.empty() && fs::exists(canc)) cancellous_path = canc.string();
     }
+    if (truth && subject.empty()) throw CLI::ValidationError("--truth", "is for subject mode; use --compare FILE");
     if (mri_path.empty() || seeds_path.empty() || out_path.empty())
       throw CLI::ValidationError("inputs", "give --subject, or --mri, --seeds and --out");
     rig::Skeleton skeleton = skeleton_path.empty() ? rig::default_skeleton() : rig::load_skeleton(skeleton_path);
@@ -113,6 +119,26 @@ int main(int argc, char** argv) {
         }
     }
 
+    std::string accuracy;
+    if (!compare_path.empty()) {
+      Volume ref = io::read_volume(compare_path);
+      if (!ref.same_grid(labels)) throw Error(compare_path, "not on the grid of " + mri_path);
+      nlohmann::json dice = nlohmann::json::object();
+      double worst = 1, sum = 0;
+      int n = 0;
+      for (const auto& b : skeleton.bones) {
+        float l = static_cast<float>(b.label);
+        if (std::find(ref.data.begin(), ref.data.end(), l) == ref.data.end()) continue;
+        double d = mesh::dice(labels, l, ref, l);
+        dice[b.name] = d;
+        log::verbose(log::str("  ", b.name, ": Dice ", d));
+        worst = std::min(worst, d);
+        sum += d;
+        ++n;
+      }
+      tool.summary().set("dice", dice);
+      if (n) accuracy = log::str("; Dice vs ", fs::path(compare_path).filename().string(), ": mean ", sum / n, ", worst ", worst);
+    }
     io::write_volume(out_path, labels);
     if (mode == "cancellous" || cancellous_path.empty()) io::write_json(stem + ".json", seg::segmentation_record(o, S));
     seg::write_itksnap_labels((fs::path(out_path).parent_path() / "labels.txt").string(), skeleton);
@@ -144,7 +170,7 @@ int main(int argc, char** argv) {
     tool.summary().time("segment", S.seconds);
     tool.set_result_line(log::str("hseg: ", out_path, ": ", S.solved, " bones solved, ", S.reused, " reused, ",
                                   S.conflict_voxels, " conflict voxels in ", S.conflict_regions,
-                                  " regions, ", S.seconds, " s"));
+                                  " regions, ", S.seconds, " s", accuracy));
     if (!all_converged) {
       log::warn("some random walks did not reach the tolerance (see --summary)");
       return static_cast<int>(kExitNotConverged);
