@@ -2,8 +2,8 @@
 # Benchmarks of the stages that exist: every case of every build/bench/hand_bench_* program,
 # run RUNS times (default 5) as separate processes; prints one table of medians. Then, as case
 # "skimage", hseg's per-bone random walks side by side with scikit-image's random_walker on the
-# same problems (hand_bench_seg export + scripts/bench_skimage.py; bones: $HAND_BENCH_SKIMAGE_BONES, default
-# all 27).
+# same problems (hand_bench_seg export + scripts/bench_skimage.py; bones: the space-separated
+# names in $HAND_BENCH_SKIMAGE_BONES, default all 27).
 #   Usage: scripts/bench.sh [RUNS] [CASE-FILTER-REGEX]
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"

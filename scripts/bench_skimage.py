@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """hseg's random walker against scikit-image's (mode 'cg_j'), bone by bone, on the exact
 problems `hand_bench_seg export DIR` wrote: same box, same normalised intensities, same seeds
-(this bone = 1, every other seed = 2), same domain (outside it: label -1, which skimage drops
-from the graph), same relative CG tolerance.
+(this bone = 1, every other seed and the domain's rim = 2), same domain (outside it: label -1,
+which skimage drops from the graph), same relative CG tolerance.
 
     scripts/bench_skimage.py EXPORT_DIR [--repeats 3] [--bones mc1,mc3,...]
 

@@ -20,11 +20,13 @@ echo "-- skeleton (share/skeleton.json)"
 cp "$here/share/skeleton.json" "$out/skeleton.json"
 
 subject="$out/subject"
-voxel="${HAND_DEMO_VOXEL:-0.8}"   # the paper scans at 0.5 mm; 0.8 keeps the demo to a minute or two
+# The paper's 0.5 mm voxels: about 8 minutes on 2 cores. HAND_DEMO_VOXEL=0.8 takes 3, but
+# the thin shafts of the small phalanges are then only 2-3 voxels wide and segment worse.
+voxel="${HAND_DEMO_VOXEL:-0.5}"
 
 # 1. The sample subject: 12 poses of a synthetic hand with ground truth.
 echo "-- hphantom: synthetic subject, 12 poses at $voxel mm -> $subject"
-"$bin/hphantom" "$subject" --force --voxel "$voxel" --skin-facet 0.8 --summary "$out/hphantom.json"
+"$bin/hphantom" "$subject" --force --voxel "$voxel" --summary "$out/hphantom.json"
 python3 - "$out/hphantom.json" <<'PY'
 import json, sys
 f = json.load(open(sys.argv[1]))["figures"]
@@ -46,7 +48,8 @@ done
 "$bin/hseg" --subject "$subject" --pose p00 --mode full --truth --quiet --summary "$out/hseg-p00-full.json"
 echo "-- hsurf: one mesh per bone and label map"
 for p in $poses; do
-  "$bin/hsurf" --subject "$subject" --pose "$p" --truth --quiet --summary "$out/hsurf-$p.json"
+  "$bin/hsurf" --subject "$subject" --pose "$p" --truth --quiet --summary "$out/hsurf-$p.json" \
+    > "$out/hsurf-$p.txt"
 done
 python3 - "$out" $poses <<'PY'
 import json, statistics, sys
@@ -69,5 +72,6 @@ print(f"   hsurf: {tri[0]} triangles in p00 (cancellous + full); mean distance t
       f"{min(dist):.3f}..{max(dist):.3f} mm per pose, Hausdorff up to {max(haus):.2f} mm")
 PY
 echo "   meshes: $subject/bones/pNN/cancellous/<bone>.obj, $subject/bones/p00/full/<bone>.obj"
+echo "   per-bone distances to the truth: $out/hsurf-pNN.txt"
 echo "   overlays: $subject/seg/p00-full-overlays/<bone>.png"
 echo "== results in $out"

@@ -133,28 +133,39 @@ int run_incremental() {
   return 0;
 }
 
-// The voxels of a bone's box within margin_mm of its own seeds: the same domain segment_bones
-// builds (lib/seg/segment.cpp), recomputed here because it is private there; export checks
-// that the result matches segment_bones' own per-bone probabilities voxel for voxel.
-std::vector<std::uint8_t> domain(const std::vector<int>& si, const Eigen::Vector3i& d,
-                                 const Eigen::Vector3d& h, double margin_mm) {
-  std::vector<std::uint8_t> near(si.size(), 0);
+// A bone's problem as segment_bones builds it (lib/seg/segment.cpp, private there, so
+// recomputed here): the domain is the voxels of the box within margin_mm of the bone's own
+// seeds; its free rim voxels (next to the outside or on the box's faces) become class 2.
+// `si` holds 0 free, 1 this bone's seeds, 2 other seeds; on return the rim is 2 and `near`
+// the domain. export checks the result against segment_bones' own, voxel for voxel.
+void build_problem(std::vector<int>& si, std::vector<std::uint8_t>& near, const Eigen::Vector3i& d,
+                   const Eigen::Vector3d& h, double margin_mm) {
+  near.assign(si.size(), 0);
+  const std::size_t sy = d.x(), sz = static_cast<std::size_t>(d.x()) * d.y();
   Eigen::Vector3i r;
   for (int a = 0; a < 3; ++a) r[a] = static_cast<int>(std::ceil(margin_mm / h[a]));
   for (int k = 0; k < d.z(); ++k)
     for (int j = 0; j < d.y(); ++j)
       for (int i = 0; i < d.x(); ++i) {
-        if (si[i + static_cast<std::size_t>(d.x()) * (j + static_cast<std::size_t>(d.y()) * k)] != 1) continue;
+        if (si[i + sy * j + sz * k] != 1) continue;
         for (int c = -r.z(); c <= r.z(); ++c)
           for (int b = -r.y(); b <= r.y(); ++b)
             for (int a = -r.x(); a <= r.x(); ++a) {
               int x = i + a, y = j + b, z = k + c;
               if (x < 0 || y < 0 || z < 0 || x >= d.x() || y >= d.y() || z >= d.z()) continue;
               if (Eigen::Vector3d(a * h.x(), b * h.y(), c * h.z()).norm() <= margin_mm)
-                near[x + static_cast<std::size_t>(d.x()) * (y + static_cast<std::size_t>(d.y()) * z)] = 1;
+                near[x + sy * y + sz * z] = 1;
             }
       }
-  return near;
+  for (int k = 0; k < d.z(); ++k)
+    for (int j = 0; j < d.y(); ++j)
+      for (int i = 0; i < d.x(); ++i) {
+        const std::size_t v = i + sy * j + sz * k;
+        if (!near[v] || si[v] != 0) continue;
+        if (i == 0 || j == 0 || k == 0 || i + 1 == d.x() || j + 1 == d.y() || k + 1 == d.z() || !near[v - 1] ||
+            !near[v + 1] || !near[v - sy] || !near[v + sy] || !near[v - sz] || !near[v + sz])
+          si[v] = 2;
+      }
 }
 
 double cpu_seconds() {
@@ -171,8 +182,8 @@ void write_raw(const fs::path& path, const std::vector<T>& v) {
 }
 
 // Per bone of p00: normalised intensity box (float32), seed classes 0/1/2 (int32: 1 this
-// bone, 2 every other seed), domain (int32 0/1), our probability > 0.5 (int32 0/1), the truth
-// (int32 0/1); x fastest, i.e. numpy shape (nz, ny, nx). Our seconds: solve_random_walker on
+// bone, 2 every other seed and the domain's rim), domain (int32 0/1), our probability > 0.5
+// (int32 0/1), the truth (int32 0/1); x fastest, i.e. numpy shape (nz, ny, nx). Our seconds: solve_random_walker on
 // that problem, one thread, median of 3 (wall and CPU).
 int run_export(const fs::path& out, std::vector<std::string> names) {
   Pose p = load(subject(), "p00");
@@ -188,6 +199,7 @@ int run_export(const fs::path& out, std::vector<std::string> names) {
   fs::create_directories(out);
   const double lo = S.normalise_lo, hi = S.normalise_hi;
   nlohmann::json bones = nlohmann::json::array();
+  int mismatched = 0;
   for (const std::string& name : names) {
     const int b = p.skeleton.bone_index(name);
     if (b < 0) throw Error(name, "not a bone of the skeleton");
@@ -208,7 +220,8 @@ int run_export(const fs::path& out, std::vector<std::string> names) {
           si.push_back(s == 0.f ? 0 : s == label ? 1 : 2);
           truth.push_back(p.truth.data[v] == label);
         }
-    std::vector<std::uint8_t> near = domain(si, d, p.mri.spacing, o.margin_mm);
+    std::vector<std::uint8_t> near;
+    build_problem(si, near, d, p.mri.spacing, o.margin_mm);
     std::vector<int> problem_seeds(si), dom(n);
     for (std::size_t v = 0; v < n; ++v) {
       dom[v] = near[v];
@@ -240,7 +253,7 @@ int run_export(const fs::path& out, std::vector<std::string> names) {
     std::vector<int> mine(n);
     for (std::size_t v = 0; v < n; ++v) mine[v] = problem_seeds[v] >= 0 && r.probability[2 * v] > 0.5f;
     // The same problem as segment_bones solved? Its kept probability gives the same mask.
-    std::size_t differ = 0;
+    std::size_t differ = oc.unknowns != r.unknowns;
     for (const auto& bp : probs)
       if (bp.label == oc.label) {
         if (bp.probability.size() != n) throw Error(name, "segment_bones' box differs from the export's");
@@ -266,6 +279,7 @@ int run_export(const fs::path& out, std::vector<std::string> names) {
                      {"truth_voxels_total", count(p.truth, label)}});
     std::fprintf(stderr, "%-10s %9d unknowns  ours %.3f s (%d iterations)%s\n", name.c_str(), r.unknowns,
                  secs[1], r.iterations, differ ? "  MISMATCH vs segment_bones" : "");
+    mismatched += differ > 0;
   }
   nlohmann::json index = {
       {"pose", "p00"},
@@ -280,6 +294,12 @@ int run_export(const fs::path& out, std::vector<std::string> names) {
       {"whole_hand_threads", "TBB, all cores"},
       {"bones", bones}};
   std::ofstream(out / "index.json") << index.dump(1) << "\n";
+  if (mismatched) {
+    // Not the problems segment_bones solves: lib/seg changed how it builds them.
+    std::fprintf(stderr, "error: %d bones differ from segment_bones' own result: update build_problem()\n",
+                 mismatched);
+    return 2;
+  }
   return 0;
 }
 
