@@ -98,8 +98,11 @@ WalkerResult solve_random_walker(const WalkerProblem& P, const WalkerOptions& o)
     X = chol.solve(B);
     if (chol.info() != Eigen::Success) throw Error("random walker: CHOLMOD solve failed");
   } else {
+    // Jacobi (diagonal) preconditioning: measured on the phantom's bones, incomplete Cholesky
+    // saved few iterations (mc3: 172 against 163) at four times the cost of each, plus its
+    // factorisation: the diagonal one is 4-5 times faster for the same labels.
     Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper,
-                             Eigen::IncompleteCholesky<double>>
+                             Eigen::DiagonalPreconditioner<double>>
         cg;
     cg.setTolerance(o.tolerance);
     cg.setMaxIterations(o.max_iterations);

@@ -8,7 +8,7 @@ namespace hand::seg {
 
 enum class Solver {
   Cholmod,            ///< sparse Cholesky (CHOLMOD supernodal): one factorisation, K solves
-  ConjugateGradient,  ///< CG with an incomplete-Cholesky preconditioner, warm-started
+  ConjugateGradient,  ///< CG with a diagonal (Jacobi) preconditioner; optional warm start
 };
 Solver parse_solver(const std::string& name);  ///< "cholmod" | "cg"; throws hand::Error
 const char* solver_name(Solver s);
