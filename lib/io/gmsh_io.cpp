@@ -216,14 +216,7 @@ void write_gmsh(const std::string& path, const TetMesh& m) {
   s += log::str("$Nodes\n", m.V.rows(), "\n");
   s.reserve(s.size() + static_cast<std::size_t>(m.V.rows()) * 64 +
             static_cast<std::size_t>(m.T.rows()) * 48);
-  for (Eigen::Index i = 0; i < m.V.rows(); ++i) {
-    text::append_number(s, static_cast<long long>(i + 1));
-    for (int k = 0; k < 3; ++k) {
-      s += ' ';
-      text::append_number(s, m.V(i, k));
-    }
-    s += '\n';
-  }
+  text::append_numbered_rows(s, m.V);
   s += log::str("$EndNodes\n$Elements\n", m.T.rows(), "\n");
   for (Eigen::Index t = 0; t < m.T.rows(); ++t) {
     const long long tag = mat.empty() ? 1 : static_cast<long long>(mat[t]) + 1;

@@ -105,6 +105,20 @@ inline void append_number(std::string& out, int v) {
   append_number(out, static_cast<long long>(v));
 }
 
+/// One line per row of `M`: its 1-based index, then its values, space separated (the node
+/// blocks of Gmsh and Vega files).
+template <typename Matrix>
+void append_numbered_rows(std::string& out, const Matrix& M, long long value_offset = 0) {
+  for (long long i = 0; i < static_cast<long long>(M.rows()); ++i) {
+    append_number(out, i + 1);
+    for (long long k = 0; k < static_cast<long long>(M.cols()); ++k) {
+      out += ' ';
+      append_number(out, M(i, k) + static_cast<typename Matrix::Scalar>(value_offset));
+    }
+    out += '\n';
+  }
+}
+
 /// Quotes a token for an error message, shortened when long.
 inline std::string quoted(std::string_view t) {
   if (t.size() > 40) return "'" + std::string(t.substr(0, 37)) + "...'";

@@ -263,23 +263,9 @@ void write_veg(const std::string& path, const TetMesh& m) {
   s += log::str("*VERTICES\n", m.V.rows(), " 3 0 0\n");
   s.reserve(s.size() + static_cast<std::size_t>(m.V.rows()) * 64 +
             static_cast<std::size_t>(m.T.rows()) * 48);
-  for (Eigen::Index i = 0; i < m.V.rows(); ++i) {
-    text::append_number(s, static_cast<long long>(i + 1));
-    for (int k = 0; k < 3; ++k) {
-      s += ' ';
-      text::append_number(s, m.V(i, k));
-    }
-    s += '\n';
-  }
+  text::append_numbered_rows(s, m.V);
   s += log::str("\n*ELEMENTS\nTET\n", m.T.rows(), " 4 0\n");
-  for (Eigen::Index t = 0; t < m.T.rows(); ++t) {
-    text::append_number(s, static_cast<long long>(t + 1));
-    for (int k = 0; k < 4; ++k) {
-      s += ' ';
-      text::append_number(s, m.T(t, k) + 1);
-    }
-    s += '\n';
-  }
+  text::append_numbered_rows(s, m.T, 1);  // Vega's indices are 1-based
   for (std::size_t i = 0; i < materials.size(); ++i) {
     s += "\n*MATERIAL " + names[i] + "\nENU, ";
     text::append_number(s, materials[i].density);
