@@ -1,0 +1,33 @@
+#pragma once
+// All bones of one pose, walking the skeleton tree (issue 5).
+#include <Eigen/Geometry>
+#include <vector>
+
+#include "hand/io/mesh_io.h"
+#include "hand/reg/register_rigid.h"
+#include "hand/rig/skeleton.h"
+
+namespace hand::reg {
+
+/// One bone's registration in one pose.
+struct BoneRegistration {
+  bool present = false;  ///< false: the bone's mesh is missing (in neutral or the pose)
+  Eigen::Isometry3d transform = Eigen::Isometry3d::Identity();  ///< world neutral -> pose
+  RegisterSummary summary;
+};
+
+/// Registers each bone's neutral mesh onto its mesh in the pose with register_rigid, in
+/// skeleton.topological_order(): the root starts from `root_initial`, every other bone from
+/// its parent's registered motion (a missing parent passes its own start on). The bones are
+/// independent otherwise; no joint constraint is imposed.
+/// @param[in] neutral  skeleton.bones.size() meshes (empty F: missing)
+/// @param[in] posed    skeleton.bones.size() meshes (empty F: missing)
+/// Throws hand::Error when the counts differ from the skeleton's, or like icp().
+std::vector<BoneRegistration> register_pose(const rig::Skeleton& skeleton,
+                                            const std::vector<TriMesh>& neutral,
+                                            const std::vector<TriMesh>& posed,
+                                            const RegisterOptions& options = {},
+                                            const Eigen::Isometry3d& root_initial =
+                                                Eigen::Isometry3d::Identity());
+
+}  // namespace hand::reg

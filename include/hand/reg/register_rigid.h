@@ -1,0 +1,45 @@
+#pragma once
+// Rigid registration that survives large rotations (a fist's 90° flexion): ICP from several
+// starting hypotheses, the best one kept.
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <string>
+
+#include "hand/reg/icp.h"
+
+namespace hand::reg {
+
+struct RegisterOptions {
+  IcpOptions icp;
+  /// Also start from the principal axes alignment (4 proper sign flips).
+  bool principal_axes = true;
+  /// Also start from the initial rotation with the centroids aligned.
+  bool centroid_aligned = true;
+  /// Stop trying hypotheses once one converged with rms_mm at or below this (0: try all).
+  double accept_rms_mm = 0;
+};
+
+struct RegisterSummary {
+  IcpSummary icp;          ///< of the chosen hypothesis
+  int hypotheses = 0;      ///< how many were tried
+  std::string hypothesis;  ///< "initial", "initial+centroid" or "pca+-" style names
+  double seconds = 0;      ///< all hypotheses
+};
+
+/// Hypotheses: (1) `initial` (e.g. the parent bone's registered motion); (2) its rotation with
+/// the translation that maps the source centroid onto the target's; (3-6) the principal axes
+/// alignment R = U_t D U_s^T, t = c_t - R c_s, with U the eigenvectors of the vertex
+/// covariances (descending) and D = diag(±1, ±1, ±1), det D = +1. ICP runs from each; the
+/// result with the smallest score rms_mm / inlier_fraction among the hypotheses that found
+/// enough pairs is returned (ties: the earlier hypothesis).
+/// @param[in]  S        #S by 3 source points (mm)
+/// @param[in]  target   the target mesh
+/// @param[in]  initial  the first guess, source -> target
+/// @param[out] summary  optional
+/// Throws like icp().
+Eigen::Isometry3d register_rigid(const Eigen::MatrixXd& S, const IcpTarget& target,
+                                 const Eigen::Isometry3d& initial,
+                                 const RegisterOptions& options = {},
+                                 RegisterSummary* summary = nullptr);
+
+}  // namespace hand::reg

@@ -1,0 +1,89 @@
+#include "hand/reg/register_rigid.h"
+
+#include <Eigen/Eigenvalues>
+#include <limits>
+#include <utility>
+#include <vector>
+
+#include "hand/core/error.h"
+#include "hand/core/progress.h"
+
+namespace hand::reg {
+
+namespace {
+
+// Centroid and principal axes (columns, descending variance, right-handed).
+void principal_axes(const Eigen::MatrixXd& X, Eigen::Vector3d& c, Eigen::Matrix3d& U) {
+  c = X.colwise().mean().transpose();
+  const Eigen::MatrixXd Y = X.rowwise() - c.transpose();
+  const Eigen::Matrix3d C = Y.transpose() * Y / std::max<double>(1, X.rows());
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(C);
+  // Eigen sorts ascending.
+  U.col(0) = es.eigenvectors().col(2);
+  U.col(1) = es.eigenvectors().col(1);
+  U.col(2) = U.col(0).cross(U.col(1));
+}
+
+}  // namespace
+
+Eigen::Isometry3d register_rigid(const Eigen::MatrixXd& S, const IcpTarget& target,
+                                 const Eigen::Isometry3d& initial, const RegisterOptions& o,
+                                 RegisterSummary* summary) {
+  Timer timer;
+  if (S.rows() == 0) throw Error("registration: no source points");
+  std::vector<std::pair<std::string, Eigen::Isometry3d>> starts;
+  starts.emplace_back("initial", initial);
+  Eigen::Vector3d cs, ct;
+  Eigen::Matrix3d Us, Ut;
+  if (o.centroid_aligned || o.principal_axes) {
+    principal_axes(S, cs, Us);
+    principal_axes(target.vertices(), ct, Ut);
+  }
+  if (o.centroid_aligned) {
+    Eigen::Isometry3d T = initial;
+    T.translation() = ct - T.linear() * cs;
+    starts.emplace_back("initial+centroid", T);
+  }
+  if (o.principal_axes) {
+    const double flips[4][2] = {{1, 1}, {1, -1}, {-1, 1}, {-1, -1}};
+    for (const auto& f : flips) {
+      const Eigen::Vector3d d(f[0], f[1], f[0] * f[1]);
+      Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+      T.linear() = Ut * d.asDiagonal() * Us.transpose();
+      T.translation() = ct - T.linear() * cs;
+      starts.emplace_back(std::string("pca") + (f[0] > 0 ? "+" : "-") + (f[1] > 0 ? "+" : "-"), T);
+    }
+  }
+
+  RegisterSummary best;
+  Eigen::Isometry3d best_T = initial;
+  double best_score = std::numeric_limits<double>::infinity();
+  bool have = false;
+  int tried = 0;
+  for (const auto& [name, T0] : starts) {
+    IcpSummary s;
+    const Eigen::Isometry3d T = icp(S, target, T0, o.icp, &s);
+    ++tried;
+    const bool ok = s.status != IcpStatus::TooFewPairs;
+    const double score = ok ? s.rms_mm / std::max(s.inlier_fraction, 1e-9)
+                            : std::numeric_limits<double>::infinity();
+    // A principal-axes start must beat the parent chain's clearly: on nearly symmetric
+    // bones its sign flips fit about as well, 180° off.
+    const bool from_chain = name.rfind("pca", 0) != 0;
+    if (!have || score < (from_chain ? 1.0 : 0.8) * best_score) {
+      have = true;
+      best_score = score;
+      best_T = T;
+      best.icp = s;
+      best.hypothesis = name;
+    }
+    if (ok && o.accept_rms_mm > 0 && s.status == IcpStatus::Converged && s.rms_mm <= o.accept_rms_mm)
+      break;
+  }
+  best.hypotheses = tried;
+  best.seconds = timer.seconds();
+  if (summary) *summary = best;
+  return best_T;
+}
+
+}  // namespace hand::reg

@@ -1,0 +1,71 @@
+// Registration of the phantom's truth meshes (no segmentation noise) against the truth
+// transforms, parent-chain initialisation from the root. The issue asks <= 0.05° / 0.02 mm;
+// the truth meshes share the neutral connectivity, so ICP pairs become exact correspondences
+// and 1e-6 (° and mm) holds with a wide margin (measured: max 2e-12°, 1.5e-13 mm).
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "hand/io/mesh_io.h"
+#include "hand/reg/register_pose.h"
+#include "hand/rig/rig.h"
+#include "hand/rig/skeleton.h"
+
+using namespace hand;
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+double median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? 0 : v[v.size() / 2];
+}
+
+void check_subject(const std::string& subject) {
+  const rig::Skeleton sk = rig::load_skeleton(subject + "/skeleton.json");
+  const rig::PoseTransforms truth = rig::load_transforms(subject + "/truth/transforms.json");
+  auto cancellous = [&](const std::string& pose) {
+    std::vector<TriMesh> m;
+    for (const auto& b : sk.bones)
+      m.push_back(io::read_mesh(subject + "/truth/bones/" + pose + "/cancellous/" + b.name + ".obj"));
+    return m;
+  };
+  const std::vector<TriMesh> neutral = cancellous("p00");
+  std::vector<double> rot, trans;
+  for (const auto& [pose, bones] : truth.poses) {
+    if (pose == "p00") continue;
+    const auto reg = reg::register_pose(sk, neutral, cancellous(pose));
+    for (std::size_t b = 0; b < sk.bones.size(); ++b) {
+      const std::string& name = sk.bones[b].name;
+      ASSERT_TRUE(reg[b].present) << pose << " " << name;
+      EXPECT_EQ(reg[b].summary.icp.status, reg::IcpStatus::Converged) << pose << " " << name;
+      const rig::Rigid& T = bones.at(name);
+      const Eigen::Isometry3d& R = reg[b].transform;
+      const Eigen::Vector3d c = neutral[b].V.colwise().mean().transpose();
+      rot.push_back(Eigen::AngleAxisd(R.linear() * T.linear().transpose()).angle() * 180 / kPi);
+      trans.push_back((R * c - T * c).norm());
+      EXPECT_LT(rot.back(), 1e-6) << pose << " " << name << " (" << reg[b].summary.hypothesis << ")";
+      EXPECT_LT(trans.back(), 1e-6) << pose << " " << name;
+    }
+  }
+  ASSERT_FALSE(rot.empty());
+  std::printf("%s: %zu bone poses, rotation error median %.2e max %.2e deg, translation error "
+              "median %.2e max %.2e mm\n",
+              fs::path(subject).filename().c_str(), rot.size(), median(rot),
+              *std::max_element(rot.begin(), rot.end()), median(trans),
+              *std::max_element(trans.begin(), trans.end()));
+}
+
+}  // namespace
+
+TEST(PhantomHreg, RegistersTheTruthMeshesOfTheSubjectAt08mm) { check_subject(HAND_FIXTURE_SUBJECT); }
+
+TEST(PhantomHreg, RegistersTheTruthMeshesOfTheFistAt05mm) { check_subject(HAND_FIXTURE_SUBJECT05); }
+
