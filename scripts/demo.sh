@@ -74,4 +74,26 @@ PY
 echo "   meshes: $subject/bones/pNN/cancellous/<bone>.obj, $subject/bones/p00/full/<bone>.obj"
 echo "   per-bone distances to the truth: $out/hsurf-pNN.txt"
 echo "   overlays: $subject/seg/p00-full-overlays/<bone>.png"
+
+# 3. Registration (hreg): every bone of every pose, the neutral meshes moved into each pose.
+echo "-- hreg: rigid registration of every bone in every pose (errors against the truth)"
+"$bin/hreg" --subject "$subject" --allow-failures --quiet --summary "$out/hreg.json"
+python3 - "$subject" <<'PY'
+import json, math, statistics, sys
+s = sys.argv[1]
+reg = json.load(open(f"{s}/reg/transforms.json"))["poses"]
+tru = json.load(open(f"{s}/truth/transforms.json"))["poses"]
+def angle(q, p):  # angle between two unit quaternions, degrees
+    d = abs(sum(a * b for a, b in zip(q, p)))
+    return math.degrees(2 * math.acos(min(1.0, d)))
+rot, bad = [], []
+for pose, bones in reg.items():
+    if pose == "p00": continue
+    for b, t in bones.items():
+        e = angle(t["rotation"], tru[pose][b]["rotation"]); rot.append(e)
+        if e > 1: bad.append(f"{pose}/{b}")
+print(f"   rotation error median {statistics.median(rot):.2f} deg, max {max(rot):.1f} deg over {len(rot)} bone poses; "
+      f"{len(bad)} above 1 deg (the phantom's carpals are spheres and ellipsoids: issue 5)")
+PY
+echo "   registered meshes: $subject/reg/pNN/<bone>.obj"
 echo "== results in $out"

@@ -32,9 +32,14 @@ if [ ${#missing[@]} -gt 0 ]; then
   $sudo apt-get install -y --no-install-recommends "${missing[@]}"
 fi
 
+mkdir -p "$build"
+# One build at a time in a build folder (test.sh, demo.sh and bench.sh may run together).
+exec 9> "$build/.setup.lock"
+flock 9
 if [ ! -f "$build/build.ninja" ]; then
   cmake -S "$here" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE="${HAND_BUILD_TYPE:-Release}"
 fi
 # Two compile jobs at most: CGAL translation units need over 1 GB each.
 ninja -C "$build" -j "${HAND_JOBS:-2}"
+flock -u 9
 echo "setup: tools are in $build/bin"
