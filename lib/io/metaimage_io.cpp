@@ -315,7 +315,7 @@ void write_metaimage(const std::string& path, const Volume& volume) {
   if (!detached) {
     header += "ElementDataFile = LOCAL\n";
     StagedFile out(path);
-    write_binary_file(out.temp(), path, header + data);
+    write_bytes(out.temp(), header + data, path);
     out.commit();
     return;
   }
@@ -325,8 +325,8 @@ void write_metaimage(const std::string& path, const Volume& volume) {
   header += "ElementDataFile = " + raw_name + "\n";
   StagedFile raw_out(raw_path);
   StagedFile header_out(path);
-  write_binary_file(raw_out.temp(), raw_path, data);
-  write_binary_file(header_out.temp(), path, header);
+  write_bytes(raw_out.temp(), data, raw_path);
+  write_bytes(header_out.temp(), header, path);
   raw_out.commit();  // data first: a header never points at a missing data file
   header_out.commit();
 }

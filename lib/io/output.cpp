@@ -79,15 +79,17 @@ std::string read_text_file(const std::string& path) {
   return s.str();
 }
 
+void write_bytes(const std::string& temp, const std::string& bytes, const std::string& path) {
+  std::ofstream f(temp, std::ios::binary);
+  if (!f) throw Error(path, "cannot open for writing");
+  f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+  f.flush();
+  if (!f) throw Error(path, "write error (disk full?)");
+}
+
 void write_text_file(const std::string& path, const std::string& text) {
   StagedFile out(path);
-  {
-    std::ofstream f(out.temp(), std::ios::binary);
-    if (!f) throw Error(path, "cannot open for writing");
-    f << text;
-    f.flush();
-    if (!f) throw Error(path, "write error (disk full?)");
-  }
+  write_bytes(out.temp(), text, path);
   out.commit();
 }
 

@@ -22,9 +22,6 @@ void warn_dropped(const TetMesh& mesh, const std::string& path, bool keeps_mater
 /// `path` with its extension replaced, keeping upper case when the original was upper case.
 std::string sibling(const std::string& path, const std::string& lower_ext);
 
-/// Writes `bytes` to `temp` (a StagedFile's temporary) or throws naming `path`.
-void write_bytes(const std::string& temp, const std::string& bytes, const std::string& path);
-
 TetMesh read_vtu(const std::string& path);
 void write_vtu(const std::string& path, const TetMesh& mesh);
 TetMesh read_tetgen(const std::string& path);

@@ -89,14 +89,6 @@ std::string sibling(const std::string& path, const std::string& lower_ext) {
   return p.replace_extension(ext).string();
 }
 
-void write_bytes(const std::string& temp, const std::string& bytes, const std::string& path) {
-  std::ofstream f(temp, std::ios::binary);
-  if (!f) throw Error(path, "cannot open for writing");
-  f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-  f.flush();
-  if (!f) throw Error(path, "write error (disk full?)");
-}
-
 }  // namespace detail
 
 bool is_tet_path(const std::string& path) {

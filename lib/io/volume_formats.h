@@ -85,8 +85,6 @@ std::string format_double(double v);
 
 /// Whole file as bytes, after require_readable_file.
 std::string read_binary_file(const std::string& path);
-/// Writes bytes to `temp` (a StagedFile's temp()), reporting errors against `path`.
-void write_binary_file(const std::string& temp, const std::string& path, const std::string& bytes);
 
 /// Marks integer-typed data as labels, floating data as intensities.
 inline VoxelKind kind_for(Sample s) {

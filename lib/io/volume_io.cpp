@@ -384,13 +384,5 @@ std::string read_binary_file(const std::string& path) {
   return bytes;
 }
 
-void write_binary_file(const std::string& temp, const std::string& path, const std::string& bytes) {
-  std::ofstream f(temp, std::ios::binary);
-  if (!f) throw Error(path, "cannot open for writing");
-  f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-  f.flush();
-  if (!f) throw Error(path, "write error (disk full?)");
-}
-
 }  // namespace detail
 }  // namespace hand::io

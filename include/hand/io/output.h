@@ -37,6 +37,9 @@ void require_readable_file(const std::string& path);
 /// Whole file as bytes; throws hand::Error naming the file on failure.
 std::string read_text_file(const std::string& path);
 
+/// Writes `bytes` to `temp` (a StagedFile's temporary); errors name `path`, the final file.
+void write_bytes(const std::string& temp, const std::string& bytes, const std::string& path);
+
 /// Writes text through a StagedFile.
 void write_text_file(const std::string& path, const std::string& text);
 
