@@ -167,7 +167,8 @@ Eigen::Isometry3d icp(const Eigen::MatrixXd& S, const IcpTarget& target,
                     std::to_string(min_pairs) + "): no overlap";
       break;
     }
-    if (rms < 1e-10 || (prev_rms >= 0 && std::abs(prev_rms - rms) <= o.tolerance * prev_rms)) {
+    // 1e-8 mm is zero for a hand: below it the relative change is rounding noise.
+    if (rms < 1e-8 || (prev_rms >= 0 && std::abs(prev_rms - rms) <= o.tolerance * prev_rms)) {
       sum.status = IcpStatus::Converged;
       break;
     }
