@@ -2,9 +2,17 @@
 // Small fixtures shared by the unit tests.
 #include <unistd.h>
 
+#include <gtest/gtest.h>
+
 #include <atomic>
 #include <filesystem>
+#include <fstream>
+#include <functional>
+#include <iterator>
 #include <string>
+#include <vector>
+
+#include "hand/core/error.h"
 
 namespace hand::test {
 
@@ -35,6 +43,29 @@ inline bool folder_has_no_temp_files(const std::string& folder) {
   for (const auto& e : std::filesystem::directory_iterator(folder))
     if (e.path().filename().string().rfind(".tmp-", 0) == 0) return false;
   return true;
+}
+
+/// Whole file as bytes ("" when unreadable).
+inline std::string read_bytes(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(f), {});
+}
+
+/// Writes a fixture file byte for byte (corrupt files included).
+inline void write_bytes(const std::string& path, const std::string& bytes) {
+  std::ofstream f(path, std::ios::binary);
+  f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+}
+
+/// Runs `f`, which must throw hand::Error whose message contains every one of `words`.
+inline void expect_error(const std::function<void()>& f, const std::vector<std::string>& words) {
+  try {
+    f();
+    ADD_FAILURE() << "no hand::Error thrown; expected one mentioning '" << words.front() << "'";
+  } catch (const Error& e) {
+    const std::string msg = e.what();
+    for (const auto& w : words) EXPECT_NE(msg.find(w), std::string::npos) << msg;
+  }
 }
 
 /// The shared real-data folder (../shared/data), or "" when it is absent.

@@ -68,26 +68,9 @@ TriMesh icosphere(int subdivisions) {
   return m;
 }
 
-void write_bytes(const std::string& path, const std::string& bytes) {
-  std::ofstream f(path, std::ios::binary);
-  f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-}
-
-std::string read_bytes(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(f), {});
-}
-
-// Runs `f`, which must throw hand::Error whose message contains every one of `words`.
-void expect_error(const std::function<void()>& f, const std::vector<std::string>& words) {
-  try {
-    f();
-    ADD_FAILURE() << "no hand::Error thrown; expected one mentioning '" << words.front() << "'";
-  } catch (const Error& e) {
-    const std::string msg = e.what();
-    for (const auto& w : words) EXPECT_NE(msg.find(w), std::string::npos) << msg;
-  }
-}
+using test::expect_error;
+using test::read_bytes;
+using test::write_bytes;
 
 double max_relative_error(const Eigen::MatrixXd& a, const Eigen::MatrixXd& b) {
   return ((a - b).array().abs() / b.array().abs().max(1.0)).maxCoeff();

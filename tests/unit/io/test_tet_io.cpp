@@ -79,25 +79,9 @@ TetMesh grid(int n) {
   return m;
 }
 
-void write_bytes(const std::string& path, const std::string& bytes) {
-  std::ofstream f(path, std::ios::binary);
-  f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-}
-
-std::string read_bytes(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(f), {});
-}
-
-void expect_error(const std::function<void()>& f, const std::vector<std::string>& words) {
-  try {
-    f();
-    ADD_FAILURE() << "no hand::Error thrown; expected one mentioning '" << words.front() << "'";
-  } catch (const Error& e) {
-    const std::string msg = e.what();
-    for (const auto& w : words) EXPECT_NE(msg.find(w), std::string::npos) << msg;
-  }
-}
+using test::expect_error;
+using test::read_bytes;
+using test::write_bytes;
 
 void expect_same_geometry(const TetMesh& r, const TetMesh& m) {
   EXPECT_EQ(r.T, m.T);

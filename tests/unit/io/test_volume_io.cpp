@@ -58,15 +58,6 @@ Volume random_labels(int max_label, int big_label = 0) {
   return v;
 }
 
-std::string file_bytes(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(in), {});
-}
-
-void put_file(const std::string& path, const std::string& bytes) {
-  std::ofstream out(path, std::ios::binary);
-  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-}
 
 template <typename T>
 void put(std::string& buf, std::size_t offset, T value) {
@@ -151,6 +142,20 @@ std::string error_of(const std::function<void()>& f) {
 
 bool contains(const std::string& text, const std::string& part) {
   return text.find(part) != std::string::npos;
+}
+
+// Each (file, problem): reading it throws a hand::Error naming the file and the problem, and
+// prints nothing.
+template <std::size_t N>
+void expect_quiet_read_errors(const test::TempDir& dir, const std::pair<const char*, const char*> (&cases)[N]) {
+  for (const auto& [name, problem] : cases) {
+    testing::internal::CaptureStderr();
+    const std::string e = error_of([&] { io::read_volume(dir / name); });
+    const std::string printed = testing::internal::GetCapturedStderr();
+    EXPECT_TRUE(contains(e, name)) << name << ": " << e;
+    EXPECT_TRUE(contains(e, problem)) << name << ": " << e;
+    EXPECT_EQ(printed, "") << name;
+  }
 }
 
 const char* const kWritable[] = {".nii", ".nii.gz", ".mha", ".mhd", ".vti"};
@@ -260,19 +265,19 @@ TEST(VolumeIo, LabelsUseTheSmallestIntegerType) {
   const std::pair<int, short> cases[] = {{0, 2}, {300, 4}, {-7, 4}, {70000, 8}};
   for (const auto& [big, code] : cases) {
     io::write_volume(dir / "l.nii", random_labels(30, big));
-    const std::string bytes = file_bytes(dir / "l.nii");
+    const std::string bytes = test::read_bytes(dir / "l.nii");
     short datatype;
     std::memcpy(&datatype, &bytes[70], 2);
     EXPECT_EQ(datatype, code) << "big label " << big;
   }
   io::write_volume(dir / "i.nii", random_intensities());
   short datatype;
-  std::memcpy(&datatype, &file_bytes(dir / "i.nii")[70], 2);
+  std::memcpy(&datatype, &test::read_bytes(dir / "i.nii")[70], 2);
   EXPECT_EQ(datatype, 16);
   io::write_volume(dir / "l.mha", random_labels(30, 300));
-  EXPECT_TRUE(contains(file_bytes(dir / "l.mha"), "ElementType = MET_SHORT"));
+  EXPECT_TRUE(contains(test::read_bytes(dir / "l.mha"), "ElementType = MET_SHORT"));
   io::write_volume(dir / "l.mha", random_labels(30));
-  EXPECT_TRUE(contains(file_bytes(dir / "l.mha"), "ElementType = MET_UCHAR"));
+  EXPECT_TRUE(contains(test::read_bytes(dir / "l.mha"), "ElementType = MET_UCHAR"));
 }
 
 TEST(VolumeIo, NonIntegerLabelIsRefusedAndLeavesNothing) {
@@ -302,12 +307,12 @@ TEST(NiftiIo, WrittenQformAgreesWithSform) {
     Volume v = random_intensities();
     if (reflect) v.direction.col(2) *= -1;
     io::write_volume(dir / "q.nii", v);
-    std::string bytes = file_bytes(dir / "q.nii");
+    std::string bytes = test::read_bytes(dir / "q.nii");
     float qfac;
     std::memcpy(&qfac, &bytes[76], 4);
     EXPECT_EQ(qfac, reflect ? -1.f : 1.f);
     put<short>(bytes, 254, 0);  // sform_code
-    put_file(dir / "q.nii", bytes);
+    test::write_bytes(dir / "q.nii", bytes);
     const Volume r = io::read_volume(dir / "q.nii");
     for (const Eigen::Vector3i& ijk : probe_voxels(v.dims))
       EXPECT_LT((v.world(ijk.x(), ijk.y(), ijk.z()) - r.world(ijk.x(), ijk.y(), ijk.z())).norm(),
@@ -327,7 +332,7 @@ TEST(NiftiIo, HandWrittenObliqueSform) {
   f.quatern[0] = 0.5f;
   f.qoffset[0] = 99.f;
   f.pixdim[1] = f.pixdim[2] = f.pixdim[3] = 3.f;
-  put_file(dir / "s.nii", nifti_header(f) + index_valued_floats(f.dims));
+  test::write_bytes(dir / "s.nii", nifti_header(f) + index_valued_floats(f.dims));
 
   const Volume v = io::read_volume(dir / "s.nii");
   ASSERT_EQ(v.dims, f.dims);
@@ -361,7 +366,7 @@ TEST(NiftiIo, HandWrittenQformOnly) {
     f.pixdim[1] = 0.8f;
     f.pixdim[2] = 1.2f;
     f.pixdim[3] = 2.5f;
-    put_file(dir / "q.nii", nifti_header(f) + index_valued_floats(f.dims));
+    test::write_bytes(dir / "q.nii", nifti_header(f) + index_valued_floats(f.dims));
     const Volume v = io::read_volume(dir / "q.nii");
     ASSERT_EQ(v.dims, f.dims);
     for (const Eigen::Vector3i& ijk : probe_voxels(f.dims)) {
@@ -390,7 +395,7 @@ TEST(NiftiIo, BigEndianFile) {
     data[2 * i] = static_cast<char>(u >> 8);
     data[2 * i + 1] = static_cast<char>(u & 0xff);
   }
-  put_file(dir / "be.nii", nifti_header(f, true) + data);
+  test::write_bytes(dir / "be.nii", nifti_header(f, true) + data);
   const Volume v = io::read_volume(dir / "be.nii");
   ASSERT_EQ(v.dims, f.dims);
   for (std::size_t i = 0; i < raw.size(); ++i) ASSERT_EQ(v.data[i], raw[i]);
@@ -403,7 +408,7 @@ TEST(NiftiIo, NoTransformUsesPixdim) {
   f.pixdim[1] = 0.5f;
   f.pixdim[2] = 2.f;
   f.pixdim[3] = 3.f;
-  put_file(dir / "p.nii", nifti_header(f) + index_valued_floats(f.dims));
+  test::write_bytes(dir / "p.nii", nifti_header(f) + index_valued_floats(f.dims));
   const Volume v = io::read_volume(dir / "p.nii");
   EXPECT_LT((v.world(2, 3, 4) - Eigen::Vector3d(1, 6, 12)).norm(), 1e-6);
 }
@@ -419,21 +424,21 @@ TEST(NiftiIo, ScalingSlopeAndIntercept) {
 
   f.scl_slope = 2.f;
   f.scl_inter = 1.f;
-  put_file(dir / "a.nii", nifti_header(f) + raw_bytes(raw));
+  test::write_bytes(dir / "a.nii", nifti_header(f) + raw_bytes(raw));
   Volume v = io::read_volume(dir / "a.nii");
   EXPECT_EQ(v.kind, VoxelKind::Label);  // integers stay integers
   for (std::size_t i = 0; i < raw.size(); ++i) EXPECT_EQ(v.data[i], 2.f * raw[i] + 1.f);
 
   f.scl_slope = 0.5f;
   f.scl_inter = 0.f;
-  put_file(dir / "b.nii", nifti_header(f) + raw_bytes(raw));
+  test::write_bytes(dir / "b.nii", nifti_header(f) + raw_bytes(raw));
   v = io::read_volume(dir / "b.nii");
   EXPECT_EQ(v.kind, VoxelKind::Intensity);
   EXPECT_EQ(v.data[0], -2.5f);
 
   f.scl_slope = 0.f;  // 0 means "no scaling"
   f.scl_inter = 7.f;
-  put_file(dir / "c.nii", nifti_header(f) + raw_bytes(raw));
+  test::write_bytes(dir / "c.nii", nifti_header(f) + raw_bytes(raw));
   v = io::read_volume(dir / "c.nii");
   EXPECT_EQ(v.kind, VoxelKind::Label);
   EXPECT_EQ(v.data[0], -5.f);
@@ -453,7 +458,7 @@ TEST(NiftiIo, AllIntegerDatatypesAreLabels) {
     f.bitpix = c.bitpix;
     std::string data(8 * c.bitpix / 8, '\0');
     data[0] = 5;  // first voxel is 5 in every little-endian type
-    put_file(dir / "t.nii", nifti_header(f) + data);
+    test::write_bytes(dir / "t.nii", nifti_header(f) + data);
     const Volume v = io::read_volume(dir / "t.nii");
     EXPECT_EQ(v.kind, VoxelKind::Label) << c.datatype;
     EXPECT_EQ(v.data[0], 5.f) << c.datatype;
@@ -463,7 +468,7 @@ TEST(NiftiIo, AllIntegerDatatypesAreLabels) {
   f.dims = Eigen::Vector3i(2, 2, 2);
   f.datatype = 64;  // float64
   f.bitpix = 64;
-  put_file(dir / "d.nii", nifti_header(f) + raw_bytes(std::vector<double>(8, 0.25)));
+  test::write_bytes(dir / "d.nii", nifti_header(f) + raw_bytes(std::vector<double>(8, 0.25)));
   const Volume v = io::read_volume(dir / "d.nii");
   EXPECT_EQ(v.kind, VoxelKind::Intensity);
   EXPECT_EQ(v.data[7], 0.25f);
@@ -474,10 +479,10 @@ TEST(NiftiIo, FourDimensionalWithOneFrameIsAccepted) {
   NiftiFields f;
   std::string h = nifti_header(f);
   put<short>(h, 40, 4);  // dim[0] = 4, dim[4] = 1
-  put_file(dir / "f.nii", h + index_valued_floats(f.dims));
+  test::write_bytes(dir / "f.nii", h + index_valued_floats(f.dims));
   EXPECT_EQ(io::read_volume(dir / "f.nii").dims, f.dims);
   put<short>(h, 48, 3);  // dim[4] = 3 time points
-  put_file(dir / "g.nii", h + index_valued_floats(f.dims));
+  test::write_bytes(dir / "g.nii", h + index_valued_floats(f.dims));
   EXPECT_TRUE(contains(error_of([&] { io::read_volume(dir / "g.nii"); }), "only 3D"));
 }
 
@@ -501,7 +506,7 @@ TEST(MetaImageIo, HandWrittenLpsHeaderWithCompressedData) {
   h << "\nOffset = " << o_lps.x() << " " << o_lps.y() << " " << o_lps.z()
     << "\nElementSpacing = " << s.x() << " " << s.y() << " " << s.z()
     << "\nDimSize = 3 4 5\nElementType = MET_SHORT\nElementDataFile = LOCAL\n";
-  put_file(dir / "m.mha", h.str() + data);
+  test::write_bytes(dir / "m.mha", h.str() + data);
 
   const Volume v = io::read_volume(dir / "m.mha");
   ASSERT_EQ(v.dims, d);
@@ -519,8 +524,8 @@ TEST(MetaImageIo, DetachedBigEndianRawFile) {
   std::vector<float> values = {1.5f, -2.f, 3.25f, 4.f, 5.f, 6.f, 7.f, 8.f};
   std::string raw = raw_bytes(values);
   swap_bytes4(raw);
-  put_file(dir / "data.raw", std::string(16, 'x') + raw);
-  put_file(dir / "h.mhd",
+  test::write_bytes(dir / "data.raw", std::string(16, 'x') + raw);
+  test::write_bytes(dir / "h.mhd",
            "NDims = 3\nDimSize = 2 2 2\nElementSpacing = 1 2 3\nOffset = 1 2 3\nBinaryData = True\n"
            "ElementByteOrderMSB = True\nElementType = MET_FLOAT\nHeaderSize = 16\n"
            "ElementDataFile = data.raw\n");
@@ -536,7 +541,7 @@ TEST(MetaImageIo, WriterStoresLps) {
   Volume v(Eigen::Vector3i(2, 2, 2), Eigen::Vector3d(1, 1, 1));
   v.origin = Eigen::Vector3d(10, 20, 30);
   io::write_volume(dir / "o.mha", v);
-  const std::string text = file_bytes(dir / "o.mha");
+  const std::string text = test::read_bytes(dir / "o.mha");
   EXPECT_TRUE(contains(text, "Offset = -10 -20 30")) << text.substr(0, 400);
   EXPECT_TRUE(contains(text, "TransformMatrix = -1 0 0 0 -1 0 0 0 1")) << text.substr(0, 400);
 }
@@ -546,25 +551,25 @@ TEST(MetaImageIo, WriterStoresLps) {
 TEST(VtiIo, DirectionIsStoredInTheFile) {
   test::TempDir dir;
   io::write_volume(dir / "d.vti", random_intensities());
-  const std::string bytes = file_bytes(dir / "d.vti");
+  const std::string bytes = test::read_bytes(dir / "d.vti");
   EXPECT_TRUE(contains(bytes, "Direction=\"")) << bytes.substr(0, 400);
   EXPECT_TRUE(contains(bytes, "Float32"));
   io::write_volume(dir / "l.vti", random_labels(30));
-  EXPECT_TRUE(contains(file_bytes(dir / "l.vti"), "UInt8"));
+  EXPECT_TRUE(contains(test::read_bytes(dir / "l.vti"), "UInt8"));
 }
 
 TEST(VtiIo, CorruptBlockTableIsAnErrorNotACrash) {
   // vtkXMLDataParser divides by the block size it reads from the file (SIGFPE when 0).
   test::TempDir dir;
   io::write_volume(dir / "ok.vti", random_intensities());
-  const std::string good = file_bytes(dir / "ok.vti");
+  const std::string good = test::read_bytes(dir / "ok.vti");
   const std::size_t tag = good.find("<AppendedData");
   ASSERT_NE(tag, std::string::npos);
   const std::size_t data = good.find('_', tag) + 1;  // UInt64 words: blocks, size, last size
   for (int word : {1, 2}) {
     std::string bad = good;
     put<std::uint64_t>(bad, data + 8 * word, word == 1 ? 0 : 1u << 30);
-    put_file(dir / "bad.vti", bad);
+    test::write_bytes(dir / "bad.vti", bad);
     testing::internal::CaptureStderr();
     const std::string e = error_of([&] { io::read_volume(dir / "bad.vti"); });
     EXPECT_EQ(testing::internal::GetCapturedStderr(), "");
@@ -615,26 +620,26 @@ struct NrrdCase {
 TEST(NrrdIo, AttachedRawLps) {
   test::TempDir dir;
   NrrdCase c;
-  put_file(dir / "a.nrrd", c.header("raw") + "\n" + raw_bytes(c.values));
+  test::write_bytes(dir / "a.nrrd", c.header("raw") + "\n" + raw_bytes(c.values));
   c.check(io::read_volume(dir / "a.nrrd"));
 }
 
 TEST(NrrdIo, AttachedGzipLps) {
   test::TempDir dir;
   NrrdCase c;
-  put_file(dir / "g.nrrd", c.header("gzip") + "\n" + gzip(raw_bytes(c.values)));
+  test::write_bytes(dir / "g.nrrd", c.header("gzip") + "\n" + gzip(raw_bytes(c.values)));
   c.check(io::read_volume(dir / "g.nrrd"));
 }
 
 TEST(NrrdIo, DetachedHeaderAndAscii) {
   test::TempDir dir;
   NrrdCase c;
-  put_file(dir / "d.raw.gz", gzip(raw_bytes(c.values)));
-  put_file(dir / "d.nhdr", c.header("gzip", "data file: d.raw.gz\n"));
+  test::write_bytes(dir / "d.raw.gz", gzip(raw_bytes(c.values)));
+  test::write_bytes(dir / "d.nhdr", c.header("gzip", "data file: d.raw.gz\n"));
   c.check(io::read_volume(dir / "d.nhdr"));
   std::string text;
   for (short s : c.values) text += std::to_string(s) + "\n";
-  put_file(dir / "t.nrrd", c.header("ascii") + "\n" + text);
+  test::write_bytes(dir / "t.nrrd", c.header("ascii") + "\n" + text);
   c.check(io::read_volume(dir / "t.nrrd"));
 }
 
@@ -644,7 +649,7 @@ TEST(NrrdIo, SpacingsWithoutSpaceAndBigEndian) {
   for (std::size_t i = 0; i < 8; ++i) values[i] = 0.5f * static_cast<float>(i);
   std::string raw = raw_bytes(values);
   swap_bytes4(raw);
-  put_file(dir / "s.nrrd", "NRRD0001\ntype: float\ndimension: 3\nsizes: 2 2 2\nspacings: 0.5 2 3\n"
+  test::write_bytes(dir / "s.nrrd", "NRRD0001\ntype: float\ndimension: 3\nsizes: 2 2 2\nspacings: 0.5 2 3\n"
                            "endian: big\nencoding: raw\n\n" + raw);
   const Volume v = io::read_volume(dir / "s.nrrd");
   EXPECT_EQ(v.kind, VoxelKind::Intensity);
@@ -698,7 +703,7 @@ TEST(StackIo, FolderOfSixteenBitTiffsInNaturalOrder) {
   for (int s = 0; s < n; ++s)  // slice2 must come before slice10
     write_tiff16(dir / ("slices/slice" + std::to_string(s) + ".tif"), {slice_values(w, h, s)}, w,
                  h);
-  put_file(dir / "slices/notes.txt", "not a slice");
+  test::write_bytes(dir / "slices/notes.txt", "not a slice");
   io::VolumeReadOptions opt;
   opt.stack_spacing = Eigen::Vector3d(0.1, 0.2, 1.5);
   opt.stack_origin = Eigen::Vector3d(1, 2, 3);
@@ -747,10 +752,10 @@ TEST(StackIo, SlicesOfDifferentSizesAreRejected) {
 TEST(StackIo, CorruptImagesAreNamedAndQuiet) {
   test::TempDir dir;
   write_tiff16(dir / "ok.tif", {slice_values(40, 30, 0), slice_values(40, 30, 1)}, 40, 30);
-  const std::string tif = file_bytes(dir / "ok.tif");
-  put_file(dir / "cut.tif", tif.substr(0, tif.size() / 3));
-  put_file(dir / "junk.png", "\x89PNG but then nothing that makes sense at all");
-  put_file(dir / "junk.tif", "II*\0 garbage garbage garbage garbage garbage");
+  const std::string tif = test::read_bytes(dir / "ok.tif");
+  test::write_bytes(dir / "cut.tif", tif.substr(0, tif.size() / 3));
+  test::write_bytes(dir / "junk.png", "\x89PNG but then nothing that makes sense at all");
+  test::write_bytes(dir / "junk.tif", "II*\0 garbage garbage garbage garbage garbage");
   for (const char* name : {"cut.tif", "junk.png", "junk.tif"}) {
     testing::internal::CaptureStderr();
     const std::string e = error_of([&] { io::read_volume(dir / name); });
@@ -772,7 +777,7 @@ TEST(VolumeIoErrors, MissingAndEmptyFiles) {
   }
   for (const char* name : {"empty.nii", "empty.nii.gz", "empty.mha", "empty.mhd", "empty.vti",
                            "empty.nrrd", "empty.png"}) {
-    put_file(dir / name, "");
+    test::write_bytes(dir / name, "");
     const std::string e = error_of([&] { io::read_volume(dir / name); });
     EXPECT_TRUE(contains(e, name)) << e;
     EXPECT_TRUE(contains(e, "empty")) << e;
@@ -784,26 +789,26 @@ TEST(VolumeIoErrors, BadNiftiFilesAreNamedAndQuiet) {
   test::TempDir dir;
   io::write_volume(dir / "ok.nii", random_intensities());
   io::write_volume(dir / "ok.nii.gz", random_intensities());
-  const std::string good = file_bytes(dir / "ok.nii");
-  const std::string good_gz = file_bytes(dir / "ok.nii.gz");
+  const std::string good = test::read_bytes(dir / "ok.nii");
+  const std::string good_gz = test::read_bytes(dir / "ok.nii.gz");
 
-  put_file(dir / "cut.nii", good.substr(0, 352 + 100));
-  put_file(dir / "cutgz.nii.gz", good_gz.substr(0, good_gz.size() / 2));
+  test::write_bytes(dir / "cut.nii", good.substr(0, 352 + 100));
+  test::write_bytes(dir / "cutgz.nii.gz", good_gz.substr(0, good_gz.size() / 2));
   std::string magic = good;
   std::memcpy(&magic[344], "abc", 4);
-  put_file(dir / "magic.nii", magic);
-  put_file(dir / "text.nii.gz", "this is not gzip data at all, just some text to fill it up");
-  put_file(dir / "gz.nii", good_gz);
-  put_file(dir / "short.nii", good.substr(0, 200));
+  test::write_bytes(dir / "magic.nii", magic);
+  test::write_bytes(dir / "text.nii.gz", "this is not gzip data at all, just some text to fill it up");
+  test::write_bytes(dir / "gz.nii", good_gz);
+  test::write_bytes(dir / "short.nii", good.substr(0, 200));
   std::string type = good;
   put<short>(type, 70, 128);  // RGB24
-  put_file(dir / "rgb.nii", type);
+  test::write_bytes(dir / "rgb.nii", type);
   std::string dims = good;
   put<short>(dims, 42, -4);
-  put_file(dir / "dims.nii", dims);
+  test::write_bytes(dir / "dims.nii", dims);
   std::string huge = good;
   for (int a = 0; a < 3; ++a) put<short>(huge, 42 + 2 * a, 30000);
-  put_file(dir / "huge.nii", huge);
+  test::write_bytes(dir / "huge.nii", huge);
 
   const std::pair<const char*, const char*> cases[] = {
       {"cut.nii", "truncated"},         {"cutgz.nii.gz", "truncated"},
@@ -811,42 +816,35 @@ TEST(VolumeIoErrors, BadNiftiFilesAreNamedAndQuiet) {
       {"short.nii", "not a NIfTI"},     {"rgb.nii", "unsupported datatype"},
       {"dims.nii", "dim[1]"},           {"huge.nii", "voxels"},
       {"gz.nii", "gzip-compressed"}};
-  for (const auto& [name, problem] : cases) {
-    testing::internal::CaptureStderr();
-    const std::string e = error_of([&] { io::read_volume(dir / name); });
-    const std::string printed = testing::internal::GetCapturedStderr();
-    EXPECT_TRUE(contains(e, name)) << name << ": " << e;
-    EXPECT_TRUE(contains(e, problem)) << name << ": " << e;
-    EXPECT_EQ(printed, "") << name;
-  }
+  expect_quiet_read_errors(dir, cases);
 }
 
 TEST(VolumeIoErrors, BadMetaImageNrrdAndVti) {
   test::TempDir dir;
   const std::string mha_head = "ObjectType = Image\nNDims = 3\nBinaryData = True\n";
-  put_file(dir / "dim.mha", mha_head + "DimSize = 10 -3 x\nElementType = MET_UCHAR\n"
+  test::write_bytes(dir / "dim.mha", mha_head + "DimSize = 10 -3 x\nElementType = MET_UCHAR\n"
                                        "ElementDataFile = LOCAL\n" + std::string(30, '\0'));
-  put_file(dir / "big.mha", mha_head + "DimSize = 1000 1000 1000\nElementType = MET_FLOAT\n"
+  test::write_bytes(dir / "big.mha", mha_head + "DimSize = 1000 1000 1000\nElementType = MET_FLOAT\n"
                                        "ElementDataFile = LOCAL\n" + std::string(30, '\0'));
-  put_file(dir / "zbig.mha", mha_head + "DimSize = 1000 1000 1000\nElementType = MET_FLOAT\n"
+  test::write_bytes(dir / "zbig.mha", mha_head + "DimSize = 1000 1000 1000\nElementType = MET_FLOAT\n"
                                         "CompressedData = True\nElementDataFile = LOCAL\n" +
                                         std::string(30, '\0'));
-  put_file(dir / "type.mha", mha_head + "DimSize = 2 2 2\nElementType = MET_STRING\n"
+  test::write_bytes(dir / "type.mha", mha_head + "DimSize = 2 2 2\nElementType = MET_STRING\n"
                                         "ElementDataFile = LOCAL\n" + std::string(30, '\0'));
-  put_file(dir / "junk.mha", std::string("\x89PNG\r\n\x1a\n\0\0\0binary", 17));
-  put_file(dir / "nodata.mhd", mha_head + "DimSize = 2 2 2\nElementType = MET_UCHAR\n"
+  test::write_bytes(dir / "junk.mha", std::string("\x89PNG\r\n\x1a\n\0\0\0binary", 17));
+  test::write_bytes(dir / "nodata.mhd", mha_head + "DimSize = 2 2 2\nElementType = MET_UCHAR\n"
                                           "ElementDataFile = missing.raw\n");
-  put_file(dir / "type.nrrd", "NRRD0004\ntype: block\nblock size: 4\ndimension: 3\nsizes: 2 2 2\n"
+  test::write_bytes(dir / "type.nrrd", "NRRD0004\ntype: block\nblock size: 4\ndimension: 3\nsizes: 2 2 2\n"
                               "encoding: raw\n\n" + std::string(32, '\0'));
-  put_file(dir / "cut.nrrd", "NRRD0004\ntype: float\ndimension: 3\nsizes: 20 20 20\n"
+  test::write_bytes(dir / "cut.nrrd", "NRRD0004\ntype: float\ndimension: 3\nsizes: 20 20 20\n"
                              "endian: little\nencoding: raw\n\n" + std::string(32, '\0'));
-  put_file(dir / "magic.nrrd", "NRRX0004\ntype: float\n");
-  put_file(dir / "gz.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: gzip\n\n"
+  test::write_bytes(dir / "magic.nrrd", "NRRX0004\ntype: float\n");
+  test::write_bytes(dir / "gz.nrrd", "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: gzip\n\n"
                             "definitely not gzip");
-  put_file(dir / "nofile.nhdr",
+  test::write_bytes(dir / "nofile.nhdr",
            "NRRD0004\ntype: uchar\ndimension: 3\nsizes: 2 2 2\nencoding: raw\n");
-  put_file(dir / "text.vti", "this is not XML");
-  put_file(dir / "cut.vti", "<?xml version=\"1.0\"?>\n<VTKFile type=\"ImageData\" version=");
+  test::write_bytes(dir / "text.vti", "this is not XML");
+  test::write_bytes(dir / "cut.vti", "<?xml version=\"1.0\"?>\n<VTKFile type=\"ImageData\" version=");
 
   const std::pair<const char*, const char*> cases[] = {
       {"dim.mha", "DimSize"},         {"big.mha", "truncated"},     {"zbig.mha", "truncated"},
@@ -854,21 +852,14 @@ TEST(VolumeIoErrors, BadMetaImageNrrdAndVti) {
       {"type.nrrd", "type"},          {"cut.nrrd", "truncated"},    {"magic.nrrd", "not a NRRD"},
       {"gz.nrrd", "corrupt"},         {"nofile.nhdr", "data file"}, {"text.vti", "text.vti"},
       {"cut.vti", "cut.vti"}};
-  for (const auto& [name, problem] : cases) {
-    testing::internal::CaptureStderr();
-    const std::string e = error_of([&] { io::read_volume(dir / name); });
-    const std::string printed = testing::internal::GetCapturedStderr();
-    EXPECT_TRUE(contains(e, name)) << name << ": " << e;
-    EXPECT_TRUE(contains(e, problem)) << name << ": " << e;
-    EXPECT_EQ(printed, "") << name;
-  }
+  expect_quiet_read_errors(dir, cases);
 }
 
 TEST(VolumeIoErrors, TruncatedVtiAndMhd) {
   test::TempDir dir;
   io::write_volume(dir / "ok.vti", random_intensities());
-  const std::string vti = file_bytes(dir / "ok.vti");
-  put_file(dir / "cut.vti", vti.substr(0, vti.size() * 2 / 3));
+  const std::string vti = test::read_bytes(dir / "ok.vti");
+  test::write_bytes(dir / "cut.vti", vti.substr(0, vti.size() * 2 / 3));
   testing::internal::CaptureStderr();
   const std::string e = error_of([&] { io::read_volume(dir / "cut.vti"); });
   const std::string printed = testing::internal::GetCapturedStderr();
@@ -876,8 +867,8 @@ TEST(VolumeIoErrors, TruncatedVtiAndMhd) {
   EXPECT_EQ(printed, "");
 
   io::write_volume(dir / "ok.mhd", random_intensities());
-  const std::string raw = file_bytes(dir / "ok.raw");
-  put_file(dir / "ok.raw", raw.substr(0, raw.size() - 1));
+  const std::string raw = test::read_bytes(dir / "ok.raw");
+  test::write_bytes(dir / "ok.raw", raw.substr(0, raw.size() - 1));
   const std::string m = error_of([&] { io::read_volume(dir / "ok.mhd"); });
   EXPECT_TRUE(contains(m, "ok.raw")) << m;
   EXPECT_TRUE(contains(m, "truncated")) << m;
@@ -885,7 +876,7 @@ TEST(VolumeIoErrors, TruncatedVtiAndMhd) {
 
 TEST(VolumeIoErrors, UnwritableLocationLeavesNoTempFiles) {
   test::TempDir dir;
-  put_file(dir / "blocker", "a regular file, not a folder");
+  test::write_bytes(dir / "blocker", "a regular file, not a folder");
   const Volume v = random_intensities();
   for (const char* ext : kWritable) {
     const std::string path = dir / (std::string("blocker/sub/out") + ext);
