@@ -10,7 +10,7 @@ packages=(
   build-essential cmake ninja-build pkg-config git zlib1g-dev
   libcgal-dev libtet1.5-dev libvtk9-dev libceres-dev libopenmesh-dev libeigen3-dev
   libflann-dev libopenimageio-dev openimageio-tools libsuitesparse-dev libtbb-dev
-  libcli11-dev nlohmann-json3-dev libgtest-dev libniftiio-dev
+  libcli11-dev nlohmann-json3-dev libgtest-dev libnifti2-dev
   python3  # the command-line tests write corrupt fixtures and check JSON with it
 )
 
