@@ -27,7 +27,7 @@ hand_module(core DEPS nlohmann_json::nlohmann_json TBB::tbb)
 hand_module(cli DEPS nlohmann_json::nlohmann_json CLI11::CLI11)
 hand_module(io DEPS nlohmann_json::nlohmann_json hand_nifti ZLIB::ZLIB OpenMeshCore
   PkgConfig::OIIO VTK::CommonCore VTK::CommonDataModel VTK::IOImage VTK::IOXML VTK::IOLegacy)
-hand_module(rig DEPS nlohmann_json::nlohmann_json)
+hand_module(rig DEPS nlohmann_json::nlohmann_json Ceres::ceres)
 hand_module(mesh DEPS CGAL::CGAL TBB::tbb)
 hand_module(seg DEPS TBB::tbb nlohmann_json::nlohmann_json hand_cholmod)
 hand_module(tet DEPS hand_tetgen)

@@ -5,8 +5,11 @@ file(GLOB_RECURSE unit_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/unit/*
 add_executable(hand_tests ${unit_srcs})
 target_link_libraries(hand_tests PRIVATE hand::core GTest::gtest GTest::gtest_main
   nlohmann_json::nlohmann_json ZLIB::ZLIB
-  PkgConfig::OIIO)  # volume tests write 16-bit TIFF slice stacks as fixtures
-target_include_directories(hand_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/unit)
+  PkgConfig::OIIO  # volume tests write 16-bit TIFF slice stacks as fixtures
+  Ceres::ceres)    # the rig-fit tests check the Ceres cost functors' Jacobians
+# lib/rig: the rig-fit cost functors' private header.
+target_include_directories(hand_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/unit
+  ${PROJECT_SOURCE_DIR}/lib/rig)
 target_compile_definitions(hand_tests PRIVATE
   HAND_TEST_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
   HAND_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -25,14 +25,9 @@
 namespace fs = std::filesystem;
 using nlohmann::json;
 using namespace hand;
+using hand::cli::fixed;
 
 namespace {
-
-std::string fixed(double x, int digits) {
-  char b[64];
-  std::snprintf(b, sizeof b, "%.*f", digits, x);
-  return b;
-}
 
 Eigen::MatrixXd moved(const Eigen::Isometry3d& M, const Eigen::MatrixXd& V) {
   return (V * M.linear().transpose()).rowwise() + M.translation().transpose();

@@ -24,6 +24,7 @@
 namespace fs = std::filesystem;
 using nlohmann::json;
 using namespace hand;
+using hand::cli::fixed;
 
 namespace {
 
@@ -99,12 +100,6 @@ class StagedFolder {
 };
 
 constexpr std::size_t kMaxUnknownLabels = 64;
-
-std::string fixed(double x, int digits) {
-  char b[64];
-  std::snprintf(b, sizeof b, "%.*f", digits, x);
-  return b;
-}
 
 void load(Job& job, const rig::Skeleton& skeleton) {
   job.labels = io::read_volume(job.input);

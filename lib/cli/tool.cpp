@@ -1,3 +1,4 @@
+#include <cstdio>
 #include "hand/cli/tool.h"
 
 #include <exception>
@@ -79,6 +80,12 @@ int Tool::run(int argc, char** argv, const std::function<int()>& body) {
     log::info(result_line_.empty() ? name_ + ": done in " + buf : result_line_);
   }
   return code;
+}
+
+std::string fixed(double x, int digits) {
+  char b[64];
+  std::snprintf(b, sizeof b, "%.*f", digits, x);
+  return b;
 }
 
 }  // namespace hand::cli

@@ -112,17 +112,22 @@ void write_csv(const std::string& path, const CsvTable& table) {
   write_text_file(path, s.str());
 }
 
+double parse_number(const std::string& cell, const std::string& what) {
+  std::size_t b = cell.find_first_not_of(" \t"), e = cell.find_last_not_of(" \t");
+  const std::string t = b == std::string::npos ? std::string() : cell.substr(b, e - b + 1);
+  char* end = nullptr;
+  const double v = std::strtod(t.c_str(), &end);
+  if (t.empty() || end != t.c_str() + t.size() || !std::isfinite(v))
+    throw Error(what, "'" + cell + "' is not a finite number");
+  return v;
+}
+
 Eigen::MatrixXd csv_numbers(const CsvTable& table, const std::string& what) {
   Eigen::MatrixXd M(table.rows.size(), table.header.size());
   for (std::size_t r = 0; r < table.rows.size(); ++r)
     for (std::size_t c = 0; c < table.header.size(); ++c) {
-      const std::string& cell = table.rows[r][c];
-      char* end = nullptr;
-      double v = std::strtod(cell.c_str(), &end);
-      if (cell.empty() || end == cell.c_str() || *end != '\0' || !std::isfinite(v))
-        throw Error(what, "row " + std::to_string(r + 1) + ", column '" + table.header[c] +
-                              "': '" + cell + "' is not a finite number");
-      M(r, c) = v;
+      M(r, c) = parse_number(table.rows[r][c],
+                             what + ": row " + std::to_string(r + 1) + ", column '" + table.header[c] + "'");
     }
   return M;
 }

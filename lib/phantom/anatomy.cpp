@@ -290,14 +290,7 @@ rig::Rig build_truth_rig(const Anatomy& A, unsigned seed) {
   rig.model = "full";
   const rig::Skeleton& S = A.skeleton;
   for (const auto& j : S.joints) {
-    rig::RigJoint r;
-    r.name = j.name;
-    r.parent = S.bones[j.parent].name;
-    r.child = S.bones[j.child].name;
-    r.dofs = static_cast<int>(j.dofs.size());
-    for (const auto& d : j.dofs) r.dof_names.push_back(d.name);
-    r.range_deg.resize(r.dofs, 2);
-    for (int d = 0; d < r.dofs; ++d) r.range_deg.row(d) << j.dofs[d].min_deg, j.dofs[d].max_deg;
+    rig::RigJoint r = rig::rig_joint_of(S, j);
     r.sampled_deg = r.range_deg;
     if (r.dofs == 0) {
       rig.joints.push_back(r);

@@ -111,6 +111,21 @@ Rigid RigJoint::motion(const Eigen::VectorXd& q, bool with_residuals) const {
   return M;
 }
 
+RigJoint rig_joint_of(const Skeleton& sk, const Joint& j) {
+  RigJoint r;
+  r.name = j.name;
+  r.parent = sk.bones.at(j.parent).name;
+  r.child = sk.bones.at(j.child).name;
+  r.dofs = static_cast<int>(j.dofs.size());
+  r.range_deg.resize(r.dofs, 2);
+  for (int d = 0; d < r.dofs; ++d) {
+    r.dof_names.push_back(j.dofs[d].name);
+    r.range_deg.row(d) << j.dofs[d].min_deg, j.dofs[d].max_deg;
+  }
+  r.sampled_deg.resize(0, 2);
+  return r;
+}
+
 int Rig::joint_index(const std::string& n) const {
   for (std::size_t i = 0; i < joints.size(); ++i)
     if (joints[i].name == n) return static_cast<int>(i);

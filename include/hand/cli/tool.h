@@ -9,6 +9,9 @@
 
 namespace hand::cli {
 
+/// x with `digits` digits after the point ("%.*f"), for result lines and tables.
+std::string fixed(double x, int digits);
+
 /// Figures and timings of one run, written by --summary FILE.json as
 /// {"tool", "version", "command", "status", "exit_code", "seconds", "timings": {...},
 ///  "figures": {...}}.

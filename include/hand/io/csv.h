@@ -22,6 +22,9 @@ void write_csv(const std::string& path, const CsvTable& table);
 /// All cells as numbers (#rows by #columns); throws hand::Error naming file, row, column.
 Eigen::MatrixXd csv_numbers(const CsvTable& table, const std::string& what);
 
+/// A whole cell (surrounding blanks allowed) as a finite number; throws hand::Error
+/// "WHAT: 'CELL' is not a finite number" otherwise.
+double parse_number(const std::string& cell, const std::string& what);
 /// Shortest text that reads back to the same double.
 std::string format_number(double value);
 

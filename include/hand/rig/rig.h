@@ -63,6 +63,10 @@ struct RigJoint {
   Eigen::Matrix3d rotation(const Eigen::VectorXd& q) const;
 };
 
+/// A RigJoint with a skeleton joint's name, bones, DOF names and ranges (range_deg; no
+/// sampled range), and identity geometry: the starting point of every rig built in code.
+RigJoint rig_joint_of(const Skeleton& skeleton, const Joint& joint);
+
 /// A whole rig: one RigJoint per skeleton joint (by name), and the model it was fitted as.
 struct Rig {
   std::string model = "full";  ///< "full" (eq. 2), "partial" (no residuals) or "naive"

@@ -1,0 +1,375 @@
+// hrig: the joint rig (PAPER.md section 3, issue 6).
+//   hrig fit   --subject DIR [--naive]          reg/transforms.json -> rig/
+//   hrig pose  --subject DIR --pose pNN --out D  posed bone meshes at given joint angles
+//   hrig sweep --subject DIR --joint NAME        a joint swept over its range -> anim CSV
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "hand/cli/tool.h"
+#include "hand/core/error.h"
+#include "hand/core/log.h"
+#include "hand/core/progress.h"
+#include "hand/io/csv.h"
+#include "hand/io/mesh_io.h"
+#include "hand/io/output.h"
+#include "hand/rig/anim.h"
+#include "hand/rig/fit.h"
+#include "hand/rig/rig.h"
+#include "hand/rig/skeleton.h"
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+using namespace hand;
+using hand::cli::fixed;
+
+namespace {
+
+double angle_deg(const Eigen::Vector3d& u, const Eigen::Vector3d& v) {
+  return std::atan2(u.cross(v).norm(), u.dot(v)) * 180 / M_PI;
+}
+
+// Where a subcommand's inputs come from: --subject DIR, or explicit files.
+struct Inputs {
+  std::string subject, skeleton, transforms, meshes, rig;
+  fs::path dir() const { return fs::path(subject); }
+  std::string skeleton_path() const {
+    if (!skeleton.empty()) return skeleton;
+    if (!subject.empty()) return (dir() / "skeleton.json").string();
+    return "";
+  }
+  std::string rig_path() const {
+    if (!rig.empty()) return rig;
+    if (!subject.empty()) return (dir() / "rig" / "rig.json").string();
+    return "";
+  }
+  // Neutral meshes: --meshes, else the subject's reg/p00 (hreg), else bones/p00/full (hsurf).
+  std::string mesh_dir() const {
+    if (!meshes.empty()) return meshes;
+    if (subject.empty()) return "";
+    for (const fs::path& p : {dir() / "reg" / "p00", dir() / "bones" / "p00" / "full"})
+      if (fs::is_directory(p)) return p.string();
+    return "";
+  }
+};
+
+void add_inputs(CLI::App* app, Inputs& in, bool transforms, bool rig) {
+  app->add_option("--subject", in.subject, "Subject folder (DESIGN.md layout)");
+  app->add_option("--skeleton", in.skeleton, "skeleton.json (default: the subject's, else share/)");
+  if (transforms) app->add_option("--transforms", in.transforms, "transforms.json (default: the subject's reg/)");
+  if (rig) app->add_option("--rig", in.rig, "rig.json (default: the subject's rig/rig.json)");
+  app->add_option("--meshes", in.meshes,
+                  "Folder of neutral bone meshes <bone>.obj (default: the subject's reg/p00, else bones/p00/full)");
+}
+
+rig::Skeleton load_skeleton(const Inputs& in) {
+  if (!in.subject.empty() && !fs::is_directory(in.subject)) throw Error(in.subject, "no such subject folder");
+  const std::string p = in.skeleton_path();
+  return p.empty() ? rig::default_skeleton() : rig::load_skeleton(p);
+}
+
+// Neutral meshes of every bone found in `dir` (missing ones stay empty).
+std::vector<TriMesh> read_meshes(const rig::Skeleton& sk, const std::string& dir, bool required) {
+  std::vector<TriMesh> m(sk.bones.size());
+  if (dir.empty()) {
+    if (required) throw Error("--meshes", "no neutral bone meshes: give --meshes DIR or a subject with reg/p00");
+    return m;
+  }
+  if (!fs::is_directory(dir)) throw Error(dir, "no such mesh folder");
+  int found = 0;
+  for (std::size_t b = 0; b < sk.bones.size(); ++b) {
+    const fs::path f = fs::path(dir) / (sk.bones[b].name + ".obj");
+    if (!fs::exists(f)) continue;
+    m[b] = io::read_mesh(f.string());
+    ++found;
+  }
+  if (found == 0) throw Error(dir, "holds no <bone>.obj of skeleton '" + sk.name + "'");
+  return m;
+}
+
+json errors_json(const rig::JointErrors& e) {
+  return {{"FMR_deg", e.fm_rot_deg},         {"PMR_deg", e.pm_rot_deg},
+          {"FMx_mm", e.fm_trans_mm},         {"PMx_mm", e.pm_trans_mm},
+          {"FMR_max_deg", e.fm_rot_max_deg}, {"FMx_max_mm", e.fm_trans_max_mm},
+          {"poses", e.poses}};
+}
+
+// Axis and centre differences of a fitted rig against a reference (hphantom's truth/rig.json).
+// 1 DOF: the centre's distance from the reference axis line (the centre along the axis is a
+// convention, not a measurement); 2 DOF: the distance between the centres.
+json compare_rigs(const rig::Rig& fit, const rig::Rig& ref, double& worst_axis, double& worst_centre) {
+  json out = json::object();
+  worst_axis = worst_centre = 0;
+  for (const auto& r : ref.joints) {
+    if (r.dofs == 0) continue;
+    const int k = fit.joint_index(r.name);
+    if (k < 0) continue;
+    const rig::RigJoint& f = fit.joints[k];
+    if (f.dofs != r.dofs) continue;
+    double axis = angle_deg(f.axis_a, r.axis_a);
+    if (r.dofs == 2) axis = std::max(axis, angle_deg(f.axis_b, r.axis_b));
+    const Eigen::Vector3d d = f.center - r.center;
+    const double centre = r.dofs == 1 ? (d - d.dot(r.axis_a) * r.axis_a).norm() : d.norm();
+    worst_axis = std::max(worst_axis, axis);
+    worst_centre = std::max(worst_centre, centre);
+    out[r.name] = {{"axis_deg", axis}, {"centre_mm", centre}};
+  }
+  return out;
+}
+
+// ---------------------------------------------------------------------------------------
+
+int run_fit(cli::Tool& tool, const Inputs& in, const std::string& out_arg, bool naive,
+            const std::string& truth_arg, rig::FitOptions o) {
+  const rig::Skeleton sk = load_skeleton(in);
+  std::string tpath = in.transforms;
+  if (tpath.empty()) {
+    if (in.subject.empty()) throw CLI::ValidationError("fit", "give --subject DIR, or --transforms FILE and --out DIR");
+    tpath = (in.dir() / "reg" / "transforms.json").string();
+    if (!fs::exists(tpath)) throw Error(tpath, "not found (run hreg --subject " + in.subject + " first)");
+  }
+  fs::path out = out_arg.empty() ? (in.subject.empty() ? fs::path() : in.dir() / "rig") : fs::path(out_arg);
+  if (out.empty()) throw CLI::ValidationError("fit", "give --out DIR (or --subject DIR)");
+
+  Timer tread;
+  const rig::PoseTransforms T = rig::load_transforms(tpath);
+  const std::vector<TriMesh> meshes = read_meshes(sk, in.mesh_dir(), naive);
+  std::vector<Eigen::MatrixXd> V;
+  for (const auto& m : meshes) V.push_back(m.V);
+  const rig::BoneGeometry g = rig::bone_geometry(V);
+  if (in.mesh_dir().empty())
+    log::warn("hrig: no neutral bone meshes (--meshes); the centres of 1-DOF joints along their "
+              "axes and the signs of abduction axes follow weaker conventions");
+  tool.summary().time("read", tread.seconds());
+
+  Timer tfit;
+  rig::FitSummary s;
+  const rig::Rig rig = naive ? rig::naive_rig(sk, T, g, o, &s) : rig::fit_rig(sk, T, g, o, &s);
+  tool.summary().time("fit", tfit.seconds());
+  for (const auto& w : s.warnings) log::warn("hrig: left out " + w);
+
+  std::printf("%s", rig::report_table(s).c_str());
+  if (!naive && o.leave_one_out) std::printf("%s", rig::report_table(s, true).c_str());
+
+  json per_joint = json::object();
+  for (const auto& j : s.joints) {
+    json e = {{"fit", errors_json(j.errors)}, {"axis_cost", j.axes.cost}, {"iterations", j.axes.iterations}};
+    if (j.loo.poses) e["leave_one_out"] = errors_json(j.loo);
+    per_joint[j.joint] = e;
+  }
+  tool.summary().set("model", rig.model);
+  tool.summary().set("joints", per_joint);
+  tool.summary().set("average", errors_json(s.average));
+  if (!naive && o.leave_one_out) tool.summary().set("leave_one_out_average", errors_json(s.loo_average));
+  tool.summary().set("poses", static_cast<int>(T.poses.size()));
+
+  // Against a reference rig (hphantom's truth), when there is one.
+  std::string truth = truth_arg;
+  if (truth.empty() && !in.subject.empty() && fs::exists(in.dir() / "truth" / "rig.json"))
+    truth = (in.dir() / "truth" / "rig.json").string();
+  std::string truth_line;
+  if (!truth.empty()) {
+    double wa = 0, wc = 0;
+    tool.summary().set("truth", {{"file", truth}, {"joints", compare_rigs(rig, rig::load_rig(truth), wa, wc)},
+                                 {"max_axis_deg", wa}, {"max_centre_mm", wc}});
+    truth_line = "; against " + truth + ": axes within " + fixed(wa, 3) + "°, centres within " + fixed(wc, 3) + " mm";
+    log::info("hrig: against " + truth + ": worst axis " + fixed(wa, 3) + "°, worst centre " + fixed(wc, 3) + " mm");
+  }
+
+  // Outputs, staged and committed together.
+  Timer tw;
+  const std::string prefix = naive ? "naive-" : "";
+  std::vector<std::unique_ptr<io::StagedFile>> files;
+  auto stage = [&](const std::string& name) -> const std::string& {
+    files.push_back(std::make_unique<io::StagedFile>((out / name).string()));
+    return files.back()->temp();
+  };
+  rig::save_rig(stage(naive ? "naive.json" : "rig.json"), rig);
+  io::write_bytes(stage(prefix + "report.csv"), rig::report_csv(s), (out / (prefix + "report.csv")).string());
+  if (!naive && o.leave_one_out)
+    io::write_bytes(stage("loo.csv"), rig::report_csv(s, true), (out / "loo.csv").string());
+  rig::Animation angles;
+  for (const auto& [pose, q] : s.angles) {
+    angles.labels.push_back(pose);
+    angles.frames.push_back(q);
+  }
+  rig::write_animation(stage(prefix + "angles.csv"), sk, angles);
+  for (auto& f : files) f->commit();
+  tool.summary().time("write", tw.seconds());
+  tool.summary().set("output", out.string());
+  tool.set_result_line("hrig fit: " + std::string(naive ? "naive" : "full") + " rig of " +
+                       std::to_string(s.joints.size()) + " joints from " + std::to_string(T.poses.size()) +
+                       " poses in " + fixed(s.seconds, 2) + " s; average FM " + fixed(s.average.fm_rot_deg, 2) +
+                       "° / " + fixed(s.average.fm_trans_mm, 2) + " mm, PM " + fixed(s.average.pm_rot_deg, 2) +
+                       "° / " + fixed(s.average.pm_trans_mm, 2) + " mm" + truth_line + "; wrote " + out.string());
+  return 0;
+}
+
+// --set NAME=DEG
+void apply_sets(const std::vector<std::string>& sets, const rig::Skeleton& sk, rig::Angles& q) {
+  const auto names = sk.dof_names();
+  for (const auto& s : sets) {
+    const auto eq = s.find('=');
+    if (eq == std::string::npos) throw CLI::ValidationError("--set", "'" + s + "' is not NAME=DEGREES");
+    const std::string name = s.substr(0, eq), value = s.substr(eq + 1);
+    if (std::find(names.begin(), names.end(), name) == names.end())
+      throw CLI::ValidationError("--set", "'" + name + "' is not a DOF of the skeleton");
+    try {
+      q[name] = io::parse_number(value, "--set " + name);
+    } catch (const Error& e) {
+      throw CLI::ValidationError("--set", e.what());
+    }
+  }
+}
+
+int run_pose(cli::Tool& tool, const Inputs& in, std::string angles_path, const std::string& row,
+             int frame, const std::vector<std::string>& sets, bool strict, bool partial,
+             const std::string& out_arg) {
+  if (out_arg.empty()) throw CLI::ValidationError("pose", "give --out DIR");
+  const rig::Skeleton sk = load_skeleton(in);
+  const std::string rp = in.rig_path();
+  if (rp.empty()) throw CLI::ValidationError("pose", "give --rig FILE (or --subject DIR)");
+  const rig::Rig rig = rig::load_rig(rp);
+  if (angles_path.empty() && !row.empty() && !in.subject.empty())
+    angles_path = (in.dir() / "rig" / "angles.csv").string();
+  rig::Angles q;
+  std::string what = "neutral";
+  if (!angles_path.empty()) {
+    const rig::Animation a = rig::read_animation(angles_path, sk);
+    if (a.frames.empty()) throw Error(angles_path, "has no rows");
+    int pick = frame;
+    if (!row.empty()) {
+      const auto it = std::find(a.labels.begin(), a.labels.end(), row);
+      if (it == a.labels.end()) throw Error(angles_path, "has no row labelled '" + row + "'");
+      pick = static_cast<int>(it - a.labels.begin());
+    } else if (pick < 0) {
+      if (a.frames.size() != 1)
+        throw CLI::ValidationError("pose", angles_path + " has " + std::to_string(a.frames.size()) +
+                                               " rows: choose one with --pose LABEL or --frame N");
+      pick = 0;
+    }
+    if (pick >= static_cast<int>(a.frames.size()))
+      throw Error(angles_path, "has no frame " + std::to_string(pick) + " (it has " + std::to_string(a.frames.size()) + ")");
+    q = a.frames[pick];
+    what = row.empty() ? angles_path + " frame " + std::to_string(pick) : row;
+  } else if (!row.empty()) {
+    throw CLI::ValidationError("pose", "--pose needs --angles CSV or --subject DIR (rig/angles.csv)");
+  }
+  apply_sets(sets, sk, q);
+  const std::vector<std::string> clamped = rig::clamp_to_range(rig, q);
+  std::vector<std::string> outside;
+  for (const auto& c : clamped)
+    if (c.rfind("unknown DOF", 0) != 0) outside.push_back(c);
+  if (!outside.empty()) {
+    std::string m = "angles outside the rig's range of motion: ";
+    for (std::size_t i = 0; i < outside.size(); ++i) m += (i ? "; " : "") + outside[i];
+    if (strict) throw Error(angles_path.empty() ? "--set" : angles_path, m);
+    log::warn("hrig: " + m + " (clamped)");
+  }
+  const std::vector<TriMesh> meshes = read_meshes(sk, in.mesh_dir(), true);
+  const auto T = rig::forward_kinematics(sk, rig, q, rig::Rigid::Identity(), !partial);
+  std::vector<std::unique_ptr<io::StagedFile>> files;
+  int written = 0;
+  for (std::size_t b = 0; b < sk.bones.size(); ++b) {
+    if (meshes[b].F.rows() == 0) continue;
+    const Eigen::MatrixXd V =
+        (meshes[b].V * T[b].linear().transpose()).rowwise() + T[b].translation().transpose();
+    files.push_back(std::make_unique<io::StagedFile>((fs::path(out_arg) / (sk.bones[b].name + ".obj")).string()));
+    io::write_mesh(files.back()->temp(), V, meshes[b].F);
+    ++written;
+  }
+  for (auto& f : files) f->commit();
+  json jq = json::object();
+  for (const auto& [k, v] : q) jq[k] = v;
+  tool.summary().set("angles", jq);
+  tool.summary().set("clamped", outside);
+  tool.summary().set("meshes", written);
+  tool.set_result_line("hrig pose: " + std::to_string(written) + " bone meshes at " + what +
+                       (outside.empty() ? "" : " (" + std::to_string(outside.size()) + " angles clamped)") +
+                       " -> " + out_arg);
+  return 0;
+}
+
+int run_sweep(cli::Tool& tool, const Inputs& in, const std::string& joint, double step,
+              std::string out) {
+  const rig::Skeleton sk = load_skeleton(in);
+  const std::string rp = in.rig_path();
+  if (rp.empty()) throw CLI::ValidationError("sweep", "give --rig FILE (or --subject DIR)");
+  const rig::Rig rig = rig::load_rig(rp);
+  rig::Animation a;
+  a.frames = rig::sweep_joint(rig, joint, step);
+  if (out.empty()) {
+    if (in.subject.empty()) throw CLI::ValidationError("sweep", "give --out FILE.csv (or --subject DIR)");
+    out = (in.dir() / "anim" / ("sweep-" + joint + ".csv")).string();
+  }
+  rig::write_animation(out, sk, a);
+  tool.summary().set("frames", static_cast<int>(a.frames.size()));
+  tool.set_result_line("hrig sweep: " + joint + " in " + std::to_string(a.frames.size()) + " frames -> " + out);
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  cli::Tool tool("hrig", "Joint rig: fit it to registered bone motion, pose it, sweep it");
+  auto& app = tool.app();
+  app.require_subcommand(1, 1);
+  app.fallthrough();  // the shared options (--summary, -v, --quiet) also after the subcommand
+
+  Inputs fit_in, pose_in, sweep_in;
+  rig::FitOptions fo;
+  std::string fit_out, truth, ranges = "skeleton";
+  bool naive = false, no_loo = false;
+  CLI::App* fit = app.add_subcommand("fit", "Fit the rig (eqs. 1-5) to per-pose bone transforms");
+  add_inputs(fit, fit_in, true, false);
+  fit->add_option("--out", fit_out, "Output folder (default: the subject's rig/)");
+  fit->add_flag("--naive", naive,
+                "The paper's baseline rig (pivots at the parent's head, axes from the child's "
+                "principal directions): writes naive.json, naive-report.csv, naive-angles.csv");
+  fit->add_option("--truth", truth, "Compare axes and centres with this rig (default: the subject's truth/rig.json)");
+  fit->add_option("--ranges", ranges, "Ranges of motion: skeleton (its limits) or data (fitted angles ± margin)")
+      ->capture_default_str();
+  fit->add_option("--margin", fo.range_margin_deg, "Margin of --ranges data, degrees")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  fit->add_option("--starts", fo.axes.random_starts, "Random starts of the axis fit per joint (besides the data-driven ones)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  fit->add_option("--neutral", fo.neutral_pose, "The neutral pose (angles 0)")->capture_default_str();
+  fit->add_flag("--no-loo", no_loo, "Skip the leave-one-pose-out errors");
+
+  std::string angles_path, pose_row, pose_out;
+  std::vector<std::string> sets;
+  int frame = -1;
+  bool strict = false, partial = false;
+  CLI::App* pose = app.add_subcommand("pose", "Bone meshes posed by the rig at given joint angles");
+  add_inputs(pose, pose_in, false, true);
+  pose->add_option("--angles", angles_path, "Angles CSV (anim/*.csv, rig/angles.csv, truth/angles.csv)");
+  pose->add_option("--pose", pose_row, "Row with this label (pose column), e.g. p05; with --subject the default CSV is rig/angles.csv");
+  pose->add_option("--frame", frame, "Row number (0-based)")->check(CLI::NonNegativeNumber);
+  pose->add_option("--set", sets, "NAME=DEGREES, on top of the CSV row (repeatable)");
+  pose->add_flag("--strict", strict, "Angles outside the range of motion are an error (exit 2) instead of clamped");
+  pose->add_flag("--partial", partial, "Without the residual functions (the partial model)");
+  pose->add_option("--out", pose_out, "Output folder for <bone>.obj")->required();
+
+  std::string joint, sweep_out;
+  double step = 5;
+  CLI::App* sweep = app.add_subcommand("sweep", "A joint swept over its range of motion, as an animation CSV");
+  add_inputs(sweep, sweep_in, false, true);
+  sweep->add_option("--joint", joint, "Joint name, e.g. pip2")->required();
+  sweep->add_option("--step", step, "Step, degrees")->capture_default_str()->check(CLI::PositiveNumber);
+  sweep->add_option("--out", sweep_out, "Output CSV (default: the subject's anim/sweep-JOINT.csv)");
+
+  return tool.run(argc, argv, [&]() -> int {
+    if (fit->parsed()) {
+      if (ranges != "skeleton" && ranges != "data") throw CLI::ValidationError("--ranges", "must be skeleton or data");
+      fo.ranges_from_data = ranges == "data";
+      fo.leave_one_out = !no_loo;
+      return run_fit(tool, fit_in, fit_out, naive, truth, fo);
+    }
+    if (pose->parsed()) return run_pose(tool, pose_in, angles_path, pose_row, frame, sets, strict, partial, pose_out);
+    return run_sweep(tool, sweep_in, joint, step, sweep_out);
+  });
+}
