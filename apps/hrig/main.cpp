@@ -2,6 +2,8 @@
 //   hrig fit   --subject DIR [--naive]          reg/transforms.json -> rig/
 //   hrig pose  --subject DIR --pose pNN --out D  posed bone meshes at given joint angles
 //   hrig sweep --subject DIR --joint NAME        a joint swept over its range -> anim CSV
+//   hrig ik    --subject DIR --opposition        IK animations (fingertip targets) -> anim CSV
+//   hrig retarget --subject DIR --leap FILE      Leap Motion recording -> anim CSV
 #include <cstdio>
 #include <filesystem>
 #include <memory>
@@ -16,7 +18,10 @@
 #include "hand/io/mesh_io.h"
 #include "hand/io/output.h"
 #include "hand/rig/anim.h"
+#include "hand/io/json.h"
 #include "hand/rig/fit.h"
+#include "hand/rig/ik.h"
+#include "hand/rig/retarget.h"
 #include "hand/rig/rig.h"
 #include "hand/rig/skeleton.h"
 
@@ -310,10 +315,195 @@ int run_sweep(cli::Tool& tool, const Inputs& in, const std::string& joint, doubl
   return 0;
 }
 
+// Where an animation goes: --out, else the subject's anim/NAME.csv.
+std::string anim_path(const Inputs& in, const std::string& out, const std::string& name, const char* cmd) {
+  if (!out.empty()) return out;
+  if (in.subject.empty()) throw CLI::ValidationError(cmd, "give --out FILE.csv (or --subject DIR)");
+  return (in.dir() / "anim" / (name + ".csv")).string();
+}
+
+std::map<std::string, Eigen::MatrixXd> vertices_by_name(const rig::Skeleton& sk, const std::vector<TriMesh>& m) {
+  std::map<std::string, Eigen::MatrixXd> v;
+  for (std::size_t b = 0; b < sk.bones.size(); ++b)
+    if (m[b].V.rows() > 0) v[sk.bones[b].name] = m[b].V;
+  return v;
+}
+
+struct IkArgs {
+  bool opposition = false;
+  std::string targets, out;
+  double fps = 25, duration = 10, pulp = 3;
+};
+
+// --targets FILE.json: {"fps": F, "frames": [{"time": s, "targets": [{"finger": "dist2",
+// "position": [x, y, z], "normal": [x, y, z]}]}]}: per frame the pad point of each named
+// distal bone goes to `position` (world mm) and, when given, its pad normal to `normal`.
+std::vector<std::pair<double, std::vector<rig::IkTarget>>> read_targets(
+    const std::string& path, const std::vector<rig::FingertipPad>& pads) {
+  const json j = io::read_json(path);
+  if (!j.is_object() || !j.contains("frames") || !j["frames"].is_array() || j["frames"].empty())
+    throw Error(path, "needs a non-empty \"frames\" array");
+  auto vec3 = [&](const json& v, const std::string& where) {
+    if (!v.is_array() || v.size() != 3) throw Error(path, where + ": needs 3 numbers");
+    Eigen::Vector3d x;
+    for (int k = 0; k < 3; ++k) {
+      if (!v[k].is_number() || !std::isfinite(v[k].get<double>())) throw Error(path, where + ": needs 3 finite numbers");
+      x[k] = v[k].get<double>();
+    }
+    return x;
+  };
+  std::vector<std::pair<double, std::vector<rig::IkTarget>>> frames;
+  for (std::size_t f = 0; f < j["frames"].size(); ++f) {
+    const json& fr = j["frames"][f];
+    const std::string where = "frame " + std::to_string(f);
+    if (!fr.is_object() || !fr.contains("targets") || !fr["targets"].is_array())
+      throw Error(path, where + ": needs a \"targets\" array");
+    double t = static_cast<double>(f);
+    if (fr.contains("time")) {
+      if (!fr["time"].is_number()) throw Error(path, where + ": time must be a number");
+      t = fr["time"].get<double>();
+    }
+    std::vector<rig::IkTarget> targets;
+    for (std::size_t k = 0; k < fr["targets"].size(); ++k) {
+      const json& tj = fr["targets"][k];
+      const std::string w = where + ", target " + std::to_string(k);
+      if (!tj.is_object() || !tj.contains("finger") || !tj["finger"].is_string() || !tj.contains("position"))
+        throw Error(path, w + ": needs \"finger\" and \"position\"");
+      const std::string finger = tj["finger"].get<std::string>();
+      const auto pad = std::find_if(pads.begin(), pads.end(), [&](const rig::FingertipPad& p) { return p.bone == finger; });
+      if (pad == pads.end()) throw Error(path, w + ": '" + finger + "' is not a distal bone with a fingertip pad");
+      targets.push_back(rig::point_target(finger, pad->point, vec3(tj["position"], w + ", position")));
+      if (tj.contains("normal")) {
+        const Eigen::Vector3d n = vec3(tj["normal"], w + ", normal");
+        if (n.norm() < 1e-9) throw Error(path, w + ": the normal is zero");
+        targets.push_back(rig::direction_target(finger, pad->normal, n.normalized()));
+      }
+    }
+    frames.emplace_back(t, targets);
+  }
+  return frames;
+}
+
+int run_ik(cli::Tool& tool, const Inputs& in, const IkArgs& a) {
+  if (a.opposition == !a.targets.empty())
+    throw CLI::ValidationError("ik", "give exactly one of --opposition and --targets FILE.json");
+  const rig::Skeleton sk = load_skeleton(in);
+  const std::string rp = in.rig_path();
+  if (rp.empty()) throw CLI::ValidationError("ik", "give --rig FILE (or --subject DIR)");
+  const rig::Rig rig = rig::load_rig(rp);
+  const std::vector<TriMesh> meshes = read_meshes(sk, in.mesh_dir(), true);
+  const std::vector<rig::FingertipPad> pads = rig::fingertip_pads(sk, rig, vertices_by_name(sk, meshes));
+  rig::Animation anim;
+  std::string name;
+  Timer t;
+  if (a.opposition) {
+    rig::OppositionOptions o;
+    o.fps = a.fps;
+    o.duration_s = a.duration;
+    o.pulp_mm = a.pulp;
+    rig::OppositionSummary s = rig::opposition_sequence(sk, rig, pads, o, anim.frames);
+    for (std::size_t i = 0; i < anim.frames.size(); ++i) anim.times.push_back(i / a.fps);
+    json keys = json::array();
+    int reached = 0;
+    for (const auto& k : s.keyframes) {
+      keys.push_back({{"finger", k.finger}, {"time_s", k.time_s}, {"gap_mm", k.gap_mm},
+                      {"normal_angle_deg", k.normal_angle_deg}, {"reached", k.reached}});
+      reached += k.reached;
+      log::info("hrig ik: thumb pad to " + k.finger + " at " + fixed(k.time_s, 2) + " s: gap " + fixed(k.gap_mm, 3) +
+                " mm, pads " + fixed(k.normal_angle_deg, 1) + "° from facing each other" +
+                (k.reached ? "" : " (not reached)"));
+    }
+    tool.summary().set("keyframes", keys);
+    name = "opposition";
+    tool.set_result_line("hrig ik: thumb opposition, " + std::to_string(anim.frames.size()) + " frames at " +
+                         fixed(a.fps, 0) + " FPS, " + std::to_string(reached) + " of " +
+                         std::to_string(s.keyframes.size()) + " contacts reached in " + fixed(t.seconds(), 2) + " s");
+  } else {
+    const auto frames = read_targets(a.targets, pads);
+    rig::Angles q;
+    double worst_mm = 0, worst_deg = 0;
+    int reached = 0;
+    for (const auto& [time, targets] : frames) {
+      rig::Angles out;
+      rig::IkOptions o;
+      const rig::IkSummary s = rig::inverse_kinematics(sk, rig, targets, q, o, out);
+      worst_mm = std::max(worst_mm, s.max_position_error_mm);
+      worst_deg = std::max(worst_deg, s.max_direction_error_deg);
+      reached += s.all_reached;
+      q = out;
+      anim.frames.push_back(out);
+      anim.times.push_back(time);
+    }
+    name = fs::path(a.targets).stem().string();
+    tool.summary().set("frames_reached", reached);
+    tool.summary().set("max_position_error_mm", worst_mm);
+    tool.summary().set("max_direction_error_deg", worst_deg);
+    if (reached < static_cast<int>(frames.size()))
+      log::warn("hrig ik: " + std::to_string(frames.size() - reached) + " of " + std::to_string(frames.size()) +
+                " frames could not reach all their targets within the joint limits");
+    tool.set_result_line("hrig ik: " + std::to_string(frames.size()) + " frames, " + std::to_string(reached) +
+                         " reached; worst " + fixed(worst_mm, 3) + " mm, " + fixed(worst_deg, 2) + "° in " +
+                         fixed(t.seconds(), 2) + " s");
+  }
+  tool.summary().time("ik", t.seconds());
+  const std::string out = anim_path(in, a.out, name, "ik");
+  rig::write_animation(out, sk, anim);
+  tool.summary().set("frames", static_cast<int>(anim.frames.size()));
+  tool.summary().set("output", out);
+  return 0;
+}
+
+struct RetargetArgs {
+  std::string leap, out, hand_type;
+  double fps = 0, sigma = 0.02, resample = 0;
+};
+
+int run_retarget(cli::Tool& tool, const Inputs& in, const RetargetArgs& a) {
+  const rig::Skeleton sk = load_skeleton(in);
+  const std::string rp = in.rig_path();
+  if (rp.empty()) throw CLI::ValidationError("retarget", "give --rig FILE (or --subject DIR)");
+  const rig::Rig rig = rig::load_rig(rp);
+  const rig::LeapRecording rec = rig::load_leap(a.leap);
+  rig::RetargetOptions o;
+  o.fps = a.fps;
+  o.hand_type = a.hand_type;
+  o.smoothing_sigma_s = a.sigma;
+  rig::Animation anim;
+  const rig::RetargetSummary s = rig::retarget_leap(sk, rig, rec, o, anim.frames, anim.times);
+  if (s.fitted == 0) throw Error(a.leap, "no frame holds a usable hand");
+  if (a.resample > 0) anim = rig::resample(anim, a.resample);
+  std::string gaps;
+  if (!s.frames_without_hand.empty()) {
+    gaps = std::to_string(s.frames_without_hand.size()) + " frames without the hand (bridged)";
+    log::warn("hrig retarget: " + a.leap + ": " + gaps);
+  }
+  if (s.missing_fingers) log::warn("hrig retarget: " + std::to_string(s.missing_fingers) + " finger-frames bridged");
+  const std::string out = anim_path(in, a.out, fs::path(a.leap).stem().string(), "retarget");
+  rig::write_animation(out, sk, anim);
+  tool.summary().set("frames_in", s.frames);
+  tool.summary().set("frames_fitted", s.fitted);
+  tool.summary().set("frames_without_hand", s.frames_without_hand);
+  tool.summary().set("finger_frames_bridged", s.missing_fingers);
+  tool.summary().set("values_at_limit", s.at_limit);
+  tool.summary().set("not_converged", s.not_converged);
+  tool.summary().set("mean_rms_error_deg", s.mean_rms_error_deg);
+  tool.summary().set("max_error_deg", s.max_error_deg);
+  tool.summary().set("mean_ik_ms", s.mean_ik_ms);
+  tool.summary().set("frames_out", static_cast<int>(anim.frames.size()));
+  tool.summary().set("output", out);
+  tool.summary().time("retarget", s.seconds);
+  tool.set_result_line("hrig retarget: " + std::to_string(s.fitted) + " of " + std::to_string(s.frames) +
+                       " frames fitted, segment directions within " + fixed(s.mean_rms_error_deg, 2) +
+                       "° RMS (worst " + fixed(s.max_error_deg, 1) + "°), " + fixed(s.mean_ik_ms, 1) +
+                       " ms per frame" + (gaps.empty() ? "" : ", " + gaps) + "; " +
+                       std::to_string(anim.frames.size()) + " frames -> " + out);
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  cli::Tool tool("hrig", "Joint rig: fit it to registered bone motion, pose it, sweep it");
+  cli::Tool tool("hrig", "Joint rig: fit it to registered bone motion, pose it, sweep it, drive it by IK or recorded motion");
   auto& app = tool.app();
   app.require_subcommand(1, 1);
   app.fallthrough();  // the shared options (--summary, -v, --quiet) also after the subcommand
@@ -362,7 +552,42 @@ int main(int argc, char** argv) {
   sweep->add_option("--step", step, "Step, degrees")->capture_default_str()->check(CLI::PositiveNumber);
   sweep->add_option("--out", sweep_out, "Output CSV (default: the subject's anim/sweep-JOINT.csv)");
 
+  Inputs ik_in, rt_in;
+  IkArgs ika;
+  CLI::App* ik = app.add_subcommand("ik", "Inverse kinematics on fingertip targets -> animation CSV");
+  add_inputs(ik, ik_in, false, true);
+  ik->add_flag("--opposition", ika.opposition,
+               "The thumb opposition sequence of the paper's Fig. 1 (thumb pad to each fingertip in turn)");
+  ik->add_option("--targets", ika.targets,
+                 "Targets JSON: {\"frames\": [{\"time\": s, \"targets\": [{\"finger\": \"dist2\", "
+                 "\"position\": [x,y,z], \"normal\": [x,y,z]}]}]}");
+  ik->add_option("--fps", ika.fps, "Opposition: frames per second")->capture_default_str()->check(CLI::PositiveNumber);
+  ik->add_option("--duration", ika.duration, "Opposition: seconds")->capture_default_str()->check(CLI::PositiveNumber);
+  ik->add_option("--pulp", ika.pulp, "Opposition: soft pulp between bone pad and skin, mm")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  ik->add_option("--out", ika.out, "Output CSV (default: the subject's anim/opposition.csv or anim/TARGETS.csv)");
+
+  RetargetArgs rta;
+  CLI::App* rt = app.add_subcommand("retarget", "Leap Motion recording -> animation CSV of the rig's DOFs");
+  add_inputs(rt, rt_in, false, true);
+  rt->add_option("--leap", rta.leap, "Leap Motion JSON recording")->required();
+  rt->add_option("--hand", rta.hand_type, "Follow only a \"right\" or \"left\" hand (default: the first hand)");
+  rt->add_option("--fps", rta.fps, "Frame rate when the recording has no timestamps")->check(CLI::PositiveNumber);
+  rt->add_option("--smooth", rta.sigma, "Gaussian smoothing over time, sigma in seconds (0: none)")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  rt->add_option("--resample", rta.resample, "Write at this frame rate (e.g. 25 for hsim), linear in time")
+      ->check(CLI::PositiveNumber);
+  rt->add_option("--out", rta.out, "Output CSV (default: the subject's anim/RECORDING.csv)");
+
   return tool.run(argc, argv, [&]() -> int {
+    if (ik->parsed()) return run_ik(tool, ik_in, ika);
+    if (rt->parsed()) {
+      if (!rta.hand_type.empty() && rta.hand_type != "right" && rta.hand_type != "left")
+        throw CLI::ValidationError("--hand", "must be right or left");
+      return run_retarget(tool, rt_in, rta);
+    }
     if (fit->parsed()) {
       if (ranges != "skeleton" && ranges != "data") throw CLI::ValidationError("--ranges", "must be skeleton or data");
       fo.ranges_from_data = ranges == "data";

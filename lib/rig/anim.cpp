@@ -1,5 +1,6 @@
 #include "hand/rig/anim.h"
 
+#include <algorithm>
 #include <cmath>
 #include <set>
 
@@ -71,6 +72,34 @@ void write_animation(const std::string& path, const Skeleton& sk, const Animatio
     t.rows.push_back(row);
   }
   io::write_csv(path, t);
+}
+
+Animation resample(const Animation& a, double fps) {
+  if (!(fps > 0) || !std::isfinite(fps)) throw Error("resample", "the frame rate must be positive");
+  if (a.times.size() != a.frames.size() || a.frames.empty())
+    throw Error("resample", "the animation needs a time for every frame");
+  for (std::size_t i = 1; i < a.times.size(); ++i)
+    if (!(a.times[i] >= a.times[i - 1])) throw Error("resample", "times decrease at frame " + std::to_string(i));
+  const double t0 = a.times.front(), span = a.times.back() - t0;
+  if (span * fps > 1e7) throw Error("resample", "over 10 million frames");
+  const long n = static_cast<long>(std::floor(span * fps + 1e-9)) + 1;
+  Animation out;
+  std::size_t k = 0;
+  for (long i = 0; i < n; ++i) {
+    const double t = t0 + i / fps;
+    while (k + 1 < a.times.size() && a.times[k + 1] <= t) ++k;
+    const std::size_t k1 = std::min(k + 1, a.times.size() - 1);
+    const double dt = a.times[k1] - a.times[k];
+    const double u = dt > 0 ? std::clamp((t - a.times[k]) / dt, 0.0, 1.0) : 0.0;
+    Angles q = a.frames[k];
+    for (auto& [name, deg] : q) {
+      const auto it = a.frames[k1].find(name);
+      if (it != a.frames[k1].end()) deg += u * (it->second - deg);
+    }
+    out.frames.push_back(q);
+    out.times.push_back(t);
+  }
+  return out;
 }
 
 std::vector<std::string> clamp_to_range(const Rig& rig, Angles& angles) {

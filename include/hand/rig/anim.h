@@ -26,6 +26,11 @@ Animation read_animation(const std::string& path, const Skeleton& skeleton);
 /// the animation has them. Numbers at round-trip precision.
 void write_animation(const std::string& path, const Skeleton& skeleton, const Animation& anim);
 
+/// The animation at `fps` from its first to its last time (both included when the span is a
+/// whole number of frames), each DOF interpolated linearly in time; labels are dropped.
+/// Throws hand::Error when the animation has no times, times that decrease, or fps <= 0.
+Animation resample(const Animation& anim, double fps);
+
 /// Clamps every angle of `angles` to its joint's range in the rig (rig.range_deg); returns
 /// one line per clamped DOF ("mp2_flex 120 -> 90"). DOFs the rig does not have are left
 /// alone and reported as "unknown DOF NAME" lines.
