@@ -96,4 +96,36 @@ print(f"   rotation error median {statistics.median(rot):.2f} deg, max {max(rot)
       f"{len(bad)} above 1 deg (the phantom's carpals are spheres and ellipsoids: issue 5)")
 PY
 echo "   registered meshes: $subject/reg/pNN/<bone>.obj"
+
+# 4. The rig (hrig): fitted to hreg's transforms (Table 1, compared with the truth rig), the
+# naive baseline, the thumb opposition sequence by IK, and a Leap recording retargeted.
+echo "-- hrig: joint rig fitted to the registered motion (Table 1 of the paper; truth: $subject/truth/rig.json)"
+"$bin/hrig" fit --subject "$subject" --summary "$out/hrig-fit.json" | sed 's/^/   /'
+"$bin/hrig" fit --subject "$subject" --naive --quiet --summary "$out/hrig-naive.json" > /dev/null
+"$bin/hrig" ik --subject "$subject" --opposition --quiet --summary "$out/hrig-ik.json"
+leap="$here/../shared/data/leap/pinch.json"
+if [ -f "$leap" ]; then
+  "$bin/hrig" retarget --subject "$subject" --leap "$leap" --resample 25 --quiet --summary "$out/hrig-retarget.json"
+fi
+python3 - "$out" <<'PY'
+import json, os, sys
+out = sys.argv[1]
+f = json.load(open(f"{out}/hrig-fit.json"))
+a, l, t = f["figures"]["average"], f["figures"]["leave_one_out_average"], f["figures"].get("truth", {})
+n = json.load(open(f"{out}/hrig-naive.json"))["figures"]["average"]
+print(f"   full model {a['FMR_deg']:.2f} deg / {a['FMx_mm']:.2f} mm, partial {a['PMR_deg']:.2f} deg / {a['PMx_mm']:.2f} mm, "
+      f"naive {n['FMR_deg']:.2f} deg / {n['FMx_mm']:.2f} mm (paper: 1.84 / 0.45, 2.45 / 0.69); "
+      f"fit {f['timings']['fit']:.2f} s")
+print(f"   unseen poses (leave one out): full {l['FMR_deg']:.2f} deg / {l['FMx_mm']:.2f} mm, partial {l['PMR_deg']:.2f} deg / {l['PMx_mm']:.2f} mm")
+if t:
+    print(f"   against the truth rig: axes within {t['max_axis_deg']:.2f} deg, centres within {t['max_centre_mm']:.2f} mm")
+k = json.load(open(f"{out}/hrig-ik.json"))["figures"]["keyframes"]
+print("   thumb opposition: gaps " + ", ".join(f"{x['finger']} {x['gap_mm']:.2f} mm" for x in k) +
+      "; pads " + ", ".join(f"{x['normal_angle_deg']:.0f}" for x in k) + " deg from facing each other")
+if os.path.exists(f"{out}/hrig-retarget.json"):
+    r = json.load(open(f"{out}/hrig-retarget.json"))["figures"]
+    print(f"   Leap pinch retargeted: {r['frames_fitted']} frames, {r['mean_rms_error_deg']:.2f} deg RMS, "
+          f"{r['mean_ik_ms']:.1f} ms per frame -> {r['output']}")
+PY
+echo "   rig: $subject/rig/rig.json, report.csv, loo.csv; animations: $subject/anim/"
 echo "== results in $out"
