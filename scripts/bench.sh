@@ -3,7 +3,8 @@
 # run RUNS times (default 5) as separate processes; prints one table of medians. Then, as case
 # "skimage", hseg's per-bone random walks side by side with scikit-image's random_walker on the
 # same problems (hand_bench_seg export + scripts/bench_skimage.py; bones: the space-separated
-# names in $HAND_BENCH_SKIMAGE_BONES, default all 27).
+# names in $HAND_BENCH_SKIMAGE_BONES, default all 27), and as case "open3d" hreg's ICP side by
+# side with Open3D's registration_icp (hand_bench_reg export + scripts/bench_open3d.py).
 #   Usage: scripts/bench.sh [RUNS] [CASE-FILTER-REGEX]
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -13,9 +14,9 @@ filter="${2:-.}"
 "$here/scripts/setup.sh" "$build" >/dev/null
 export HAND_SHARE="$here/share"
 raw="$(mktemp)"
-peer="$(mktemp)"
+peer_txt="$(mktemp)"
 export_dir="$(mktemp -d)"
-trap 'rm -rf "$raw" "$peer" "$export_dir"' EXIT
+trap 'rm -rf "$raw" "$peer_txt" "$peer_txt".* "$export_dir"' EXIT
 for prog in "$build"/bench/hand_bench_*; do
   for c in $("$prog" --list | grep -E "$filter"); do
     for ((r = 0; r < runs; r++)); do
@@ -23,24 +24,34 @@ for prog in "$build"/bench/hand_bench_*; do
     done
   done
 done
-# The peer comparison: once (bench_skimage.py takes its own medians); its JSON lines join the table.
-if echo skimage | grep -qE "$filter" && [[ -x "$build/bench/hand_bench_seg" ]]; then
-  bones="${HAND_BENCH_SKIMAGE_BONES:-}"  # empty: all 27 bones
+# Peer comparisons, once each (their scripts take their own medians); their JSON lines join
+# the table, their text is printed after it.
+#   peer CASE PROGRAM SCRIPT PIP-NAME [EXPORT-ARGS...]
+peer() {
+  local name="$1" prog="$2" script="$3" pipname="$4"
+  shift 4
+  echo "$name" | grep -qE "$filter" || return 0
+  [[ -x "$prog" ]] || return 0
+  local dir="$export_dir/$name" out="$peer_txt.$name" rc=0
+  mkdir -p "$dir"
   if ! python3 -c 'import sys' 2>/dev/null; then
-    echo "skimage comparison skipped: no python3" > "$peer"
-  elif ! "$build/bench/hand_bench_seg" export "$export_dir" $bones; then
-    echo "skimage comparison skipped: hand_bench_seg export failed" > "$peer"
+    echo "$name comparison skipped: no python3" > "$out"
+  elif ! "$prog" export "$dir" "$@" > /dev/null; then
+    echo "$name comparison skipped: $(basename "$prog") export failed" > "$out"
   else
-    rc=0
-    python3 "$here/scripts/bench_skimage.py" "$export_dir" > "$peer" || rc=$?
+    python3 "$here/scripts/$script" "$dir" > "$out" || rc=$?
     if [[ $rc == 3 ]]; then
-      echo "skimage comparison skipped: pip could not install scikit-image" > "$peer"
+      echo "$name comparison skipped: pip could not install $pipname" > "$out"
     elif [[ $rc != 0 ]]; then
-      echo "skimage comparison failed (exit $rc)" >> "$peer"
+      echo "$name comparison failed (exit $rc)" >> "$out"
     fi
-    grep '^{' "$peer" >> "$raw" || true
+    grep '^{' "$out" >> "$raw" || true
   fi
-fi
+}
+# hseg's per-bone random walks against scikit-image's random_walker on the same problems.
+peer skimage "$build/bench/hand_bench_seg" bench_skimage.py scikit-image ${HAND_BENCH_SKIMAGE_BONES:-}
+# hreg's ICP against Open3D's registration_icp on the same pairs and initial guesses.
+peer open3d "$build/bench/hand_bench_reg" bench_open3d.py open3d
 # Median seconds and median peak memory per (stage, size); the quality of the last run.
 python3 - "$raw" "$runs" <<'PY'
 import json, statistics, sys
@@ -61,8 +72,13 @@ fmt = "  ".join("{:<%d}" % n for n in w)
 print(fmt.format(*hdr)); print(fmt.format(*("-" * n for n in w)))
 for r in table: print(fmt.format(*r))
 PY
-if [[ -s "$peer" ]]; then
+if [[ -s "$peer_txt.skimage" ]]; then
   echo
   echo "hseg vs scikit-image random_walker (cg_j), per bone, same problems (one run of the export; its rows above are medians of 3 solves per bone, not of RUNS):"
-  grep -v '^{' "$peer"
+  grep -v '^{' "$peer_txt.skimage"
+fi
+if [[ -s "$peer_txt.open3d" ]]; then
+  echo
+  echo "hreg's ICP vs Open3D registration_icp (point-to-plane), same pairs and initial guesses (one run of the export; Open3D's times are medians of 3):"
+  grep -v '^{' "$peer_txt.open3d"
 fi
