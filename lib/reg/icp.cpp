@@ -185,10 +185,9 @@ Eigen::Isometry3d icp(const Eigen::MatrixXd& S, const IcpTarget& target,
       const double r = nn.dot(P.row(i).transpose() - TV.row(I(i)).transpose());
       Eigen::Matrix<double, 6, 1> J;
       J << p.cross(nn), nn;
-      A.selfadjointView<Eigen::Lower>().rankUpdate(J);
+      A.noalias() += J * J.transpose();  // fixed-size outer product: faster than rankUpdate here
       b -= J * r;
     }
-    A = A.selfadjointView<Eigen::Lower>();
     const double damping = 1e-12 * std::max(A.trace(), 1e-30);
     A.diagonal().array() += damping;
     const Eigen::Matrix<double, 6, 1> x = A.ldlt().solve(b);
