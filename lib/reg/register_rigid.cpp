@@ -55,6 +55,17 @@ Eigen::Isometry3d register_rigid(const Eigen::MatrixXd& S, const IcpTarget& targ
     }
   }
 
+  // Coarse screening on an even subsample when S is large.
+  const bool screen = o.screen_points > 0 && S.rows() > o.screen_points;
+  Eigen::MatrixXd sub;
+  IcpOptions screen_icp = o.icp;
+  if (screen) {
+    const Eigen::Index step = (S.rows() + o.screen_points - 1) / o.screen_points;
+    sub.resize((S.rows() + step - 1) / step, 3);
+    for (Eigen::Index i = 0, k = 0; i < S.rows(); i += step, ++k) sub.row(k) = S.row(i);
+    screen_icp.max_iterations = std::min(o.icp.max_iterations, o.screen_iterations);
+  }
+  const Eigen::MatrixXd& P = screen ? sub : S;
   RegisterSummary best;
   Eigen::Isometry3d best_T = initial;
   double best_score = std::numeric_limits<double>::infinity();
@@ -62,7 +73,7 @@ Eigen::Isometry3d register_rigid(const Eigen::MatrixXd& S, const IcpTarget& targ
   int tried = 0;
   for (const auto& [name, T0] : starts) {
     IcpSummary s;
-    const Eigen::Isometry3d T = icp(S, target, T0, o.icp, &s);
+    const Eigen::Isometry3d T = icp(P, target, T0, screen ? screen_icp : o.icp, &s);
     ++tried;
     const bool ok = s.status != IcpStatus::TooFewPairs;
     const double score = ok ? s.rms_mm / std::max(s.inlier_fraction, 1e-9)
@@ -80,6 +91,7 @@ Eigen::Isometry3d register_rigid(const Eigen::MatrixXd& S, const IcpTarget& targ
     if (ok && o.accept_rms_mm > 0 && s.status == IcpStatus::Converged && s.rms_mm <= o.accept_rms_mm)
       break;
   }
+  if (screen) best_T = icp(S, target, best_T, o.icp, &best.icp);
   best.hypotheses = tried;
   best.seconds = timer.seconds();
   if (summary) *summary = best;

@@ -17,6 +17,11 @@ struct RegisterOptions {
   bool centroid_aligned = true;
   /// Stop trying hypotheses once one converged with rms_mm at or below this (0: try all).
   double accept_rms_mm = 0;
+  /// Coarse-to-fine: every hypothesis is first run on an even subsample of at most this many
+  /// source points (at most screen_iterations iterations), and only the chosen one is refined
+  /// on all points with the full options. 0: every hypothesis on all points.
+  int screen_points = 1000;
+  int screen_iterations = 30;
 };
 
 struct RegisterSummary {
@@ -31,7 +36,9 @@ struct RegisterSummary {
 /// alignment R = U_t D U_s^T, t = c_t - R c_s, with U the eigenvectors of the vertex
 /// covariances (descending) and D = diag(±1, ±1, ±1), det D = +1. ICP runs from each; the
 /// result with the smallest score rms_mm / inlier_fraction among the hypotheses that found
-/// enough pairs is returned (ties: the earlier hypothesis).
+/// enough pairs is returned (ties: the earlier hypothesis); a principal-axes result must
+/// score 20% below the chain's. With screen_points, the hypotheses compete on a subsample
+/// and the winner is refined on every point (the summary is that refinement's).
 /// @param[in]  S        #S by 3 source points (mm)
 /// @param[in]  target   the target mesh
 /// @param[in]  initial  the first guess, source -> target
