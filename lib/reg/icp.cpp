@@ -159,6 +159,13 @@ Eigen::Isometry3d icp(const Eigen::MatrixXd& S, const IcpTarget& target,
   double rms = 0;
   int m = evaluate(rms);
   sum.status = IcpStatus::MaxIterations;
+  // Stagnation: pairing with the nearest target *vertex* makes the trimmed RMS jump in its
+  // last digits as pairs switch, so near the optimum the relative change can stay above the
+  // tolerance for ever. No improvement of the best RMS by the tolerance in kStall iterations
+  // counts as converged.
+  constexpr int kStall = 5;
+  double best_rms = rms;
+  int stall = 0;
   for (int it = 0; it < o.max_iterations; ++it) {
     if (m < min_pairs) {
       sum.status = IcpStatus::TooFewPairs;
@@ -168,7 +175,8 @@ Eigen::Isometry3d icp(const Eigen::MatrixXd& S, const IcpTarget& target,
       break;
     }
     // 1e-8 mm is zero for a hand: below it the relative change is rounding noise.
-    if (rms < 1e-8 || (prev_rms >= 0 && std::abs(prev_rms - rms) <= o.tolerance * prev_rms)) {
+    if (rms < 1e-8 || (prev_rms >= 0 && std::abs(prev_rms - rms) <= o.tolerance * prev_rms) ||
+        stall >= kStall) {
       sum.status = IcpStatus::Converged;
       break;
     }
@@ -204,6 +212,12 @@ Eigen::Isometry3d icp(const Eigen::MatrixXd& S, const IcpTarget& target,
     prev_rms = rms;
     m = evaluate(rms);
     sum.iterations = it + 1;
+    if (rms < best_rms * (1 - o.tolerance)) {
+      best_rms = rms;
+      stall = 0;
+    } else {
+      ++stall;
+    }
     if (angle < 1e-12 && t.norm() < 1e-12) {
       sum.status = IcpStatus::Converged;
       break;

@@ -18,7 +18,8 @@ enum class IcpTrim {
 struct IcpOptions {
   int max_iterations = 100;
   /// Converged when the trimmed RMS changes by less than this, relative, between iterations
-  /// (or the RMS drops below 1e-10 mm, or the update is below 1e-12 rad / 1e-12 mm).
+  /// (or the RMS drops below 1e-10 mm, or the update is below 1e-12 rad / 1e-12 mm, or the
+  /// best RMS so far has not improved by this relative amount in 5 iterations).
   double tolerance = 1e-7;
   IcpTrim trim = IcpTrim::Fraction;
   double trim_fraction = 0.9;    ///< IcpTrim::Fraction: share of the pairs kept, (0, 1]
