@@ -23,6 +23,173 @@ namespace {
 // Below this an edge is as good as cut; the floor keeps every box connected, so that L_U is
 // positive definite whenever the box holds a seed.
 constexpr double kMinWeight = 1e-6;
+
+double edge_weight(const WalkerProblem& P, std::size_t v, std::size_t u, double inv_h2) {
+  const double g = P.intensity[v] - P.intensity[u];
+  return std::max(kMinWeight, std::exp(-P.beta * g * g)) * inv_h2;
+}
+
+// The system L_U x = b in ELLPACK form over the free voxels only (numbered in raster order, so
+// neighbours stay close in memory): per free voxel its 6 neighbours' free indices (a neighbour
+// that is seeded, outside the domain or beyond the box points at a slot past the end that
+// holds 0) and edge weights, and the inverse diagonal. No assembly, no row pointers, and in
+// floats (T = float) half the memory traffic of a double CSR matrix-vector product, which is
+// what CG's time is; dot products accumulate in double. Float CG reaches relative residuals
+// down to about 1e-6; tighter tolerances use T = double.
+template <typename T>
+class StencilSystem {
+ public:
+  StencilSystem(const WalkerProblem& P, const std::vector<int>& unknown, int nu, const double inv_h2[3])
+      : nu_(nu), nb_(static_cast<std::size_t>(nu) * 6), w_(static_cast<std::size_t>(nu) * 6, T(0)),
+        diag_inv_(static_cast<std::size_t>(nu) + 1, T(0)) {
+    const int nx = P.dims.x(), ny = P.dims.y(), nz = P.dims.z();
+    const std::ptrdiff_t stride[3] = {1, nx, static_cast<std::ptrdiff_t>(nx) * ny};
+    for (int k = 0; k < nz; ++k)
+      for (int j = 0; j < ny; ++j)
+        for (int i = 0; i < nx; ++i) {
+          const std::size_t v = static_cast<std::size_t>(i) + nx * (static_cast<std::size_t>(j) + static_cast<std::size_t>(ny) * k);
+          const int row = unknown[v];
+          if (row < 0) continue;
+          const int c[3] = {i, j, k}, lim[3] = {nx, ny, nz};
+          double diag = 0;
+          int e = 0;
+          for (int a = 0; a < 3; ++a)
+            for (int d : {-1, 1}) {
+              const std::size_t q = static_cast<std::size_t>(row) * 6 + e++;
+              nb_[q] = nu;
+              if (c[a] + d < 0 || c[a] + d >= lim[a]) continue;
+              const std::size_t u = v + d * stride[a];
+              if (P.seeds[u] < 0) continue;  // outside the domain: no edge (Neumann boundary)
+              const double w = edge_weight(P, v, u, inv_h2[a]);
+              diag += w;
+              if (unknown[u] >= 0) {
+                nb_[q] = unknown[u];
+                w_[q] = static_cast<T>(w);
+              }
+            }
+          diag_inv_[row] = static_cast<T>(1 / diag);
+          diag_[row] = static_cast<T>(diag);
+        }
+  }
+
+  std::vector<T> padded() const { return std::vector<T>(static_cast<std::size_t>(nu_) + 1, T(0)); }
+  const std::vector<T>& diag_inv() const { return diag_inv_; }
+
+  // b_i = sum of the weights from free voxel i to seeds of class c (1-based).
+  void rhs(const WalkerProblem& P, const std::vector<int>& unknown, const double inv_h2[3], int c,
+           std::vector<T>& b) const {
+    b = padded();
+    const int nx = P.dims.x(), ny = P.dims.y(), nz = P.dims.z();
+    const std::ptrdiff_t stride[3] = {1, nx, static_cast<std::ptrdiff_t>(nx) * ny};
+    for (int k = 0; k < nz; ++k)
+      for (int j = 0; j < ny; ++j)
+        for (int i = 0; i < nx; ++i) {
+          const std::size_t v = static_cast<std::size_t>(i) + nx * (static_cast<std::size_t>(j) + static_cast<std::size_t>(ny) * k);
+          if (unknown[v] < 0) continue;
+          const int cc[3] = {i, j, k}, lim[3] = {nx, ny, nz};
+          double sum = 0;
+          for (int a = 0; a < 3; ++a)
+            for (int d : {-1, 1}) {
+              if (cc[a] + d < 0 || cc[a] + d >= lim[a]) continue;
+              const std::size_t u = v + d * stride[a];
+              if (P.seeds[u] == c) sum += edge_weight(P, v, u, inv_h2[a]);
+            }
+          b[unknown[v]] = static_cast<T>(sum);
+        }
+  }
+
+  // y = L_U x (x[nu] must be 0).
+  void apply(const std::vector<T>& x, std::vector<T>& y) const {
+    const T* X = x.data();
+    const int* nb = nb_.data();
+    const T* w = w_.data();
+    for (int i = 0; i < nu_; ++i, nb += 6, w += 6)
+      y[i] = diag_[i] * X[i] - (w[0] * X[nb[0]] + w[1] * X[nb[1]] + w[2] * X[nb[2]] + w[3] * X[nb[3]] +
+                                w[4] * X[nb[4]] + w[5] * X[nb[5]]);
+    y[nu_] = T(0);
+  }
+
+ private:
+  int nu_;
+  std::vector<int> nb_;
+  std::vector<T> w_, diag_inv_;
+  std::vector<T> diag_ = std::vector<T>(static_cast<std::size_t>(nu_) + 1, T(0));
+};
+
+template <typename T>
+double dot(const std::vector<T>& a, const std::vector<T>& b) {
+  double s = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) s += static_cast<double>(a[i]) * b[i];
+  return s;
+}
+
+// Preconditioned CG on L_U x = b from x (in place); returns iterations, sets the relative
+// residual |b - L x| / |b| (Eigen's definition, so tolerances mean the same as before).
+template <typename T>
+int stencil_cg(const StencilSystem<T>& L, const std::vector<T>& b, std::vector<T>& x,
+               double tolerance, int max_iterations, double& residual) {
+  const double bnorm2 = dot(b, b);
+  if (bnorm2 == 0) {
+    std::fill(x.begin(), x.end(), T(0));
+    residual = 0;
+    return 0;
+  }
+  const std::vector<T>& Minv = L.diag_inv();
+  std::vector<T> r = L.padded(), z = L.padded(), p = L.padded(), q = L.padded();
+  L.apply(x, q);
+  for (std::size_t i = 0; i < r.size(); ++i) r[i] = b[i] - q[i];
+  double rr = dot(r, r);
+  const double threshold = tolerance * tolerance * bnorm2;
+  if (rr <= threshold) {
+    residual = std::sqrt(rr / bnorm2);
+    return 0;
+  }
+  for (std::size_t i = 0; i < z.size(); ++i) z[i] = Minv[i] * r[i];
+  p = z;
+  double rz = dot(r, z);
+  int it = 0;
+  while (it < max_iterations) {
+    L.apply(p, q);
+    const double alpha = rz / dot(p, q);
+    const T a = static_cast<T>(alpha);
+    for (std::size_t i = 0; i < x.size(); ++i) {
+      x[i] += a * p[i];
+      r[i] -= a * q[i];
+    }
+    ++it;
+    rr = dot(r, r);
+    if (rr <= threshold) break;
+    for (std::size_t i = 0; i < z.size(); ++i) z[i] = Minv[i] * r[i];
+    const double rz_new = dot(r, z);
+    const T beta = static_cast<T>(rz_new / rz);
+    rz = rz_new;
+    for (std::size_t i = 0; i < p.size(); ++i) p[i] = z[i] + beta * p[i];
+  }
+  residual = std::sqrt(rr / bnorm2);
+  return it;
+}
+
+// Every system of the problem by stencil_cg, written into X (#unknowns by systems).
+template <typename T>
+void solve_stencil(const WalkerProblem& P, const WalkerOptions& o, const std::vector<int>& unknown, int nu,
+                   const double inv_h2[3], int systems, Eigen::MatrixXd& X, WalkerResult& R) {
+  const int K = P.classes;
+  const StencilSystem<T> L(P, unknown, nu, inv_h2);
+  const std::size_t n = unknown.size();
+  std::vector<T> b, x;
+  for (int s = 0; s < systems; ++s) {
+    L.rhs(P, unknown, inv_h2, s + 1, b);
+    x = L.padded();
+    for (std::size_t v = 0; v < n; ++v)
+      if (unknown[v] >= 0) x[unknown[v]] = o.initial.empty() ? T(1) / T(K) : static_cast<T>(o.initial[v * K + s]);
+    double residual = 0;
+    R.iterations += stencil_cg(L, b, x, o.tolerance, o.max_iterations, residual);
+    R.residual = std::max(R.residual, residual);
+    if (residual > o.tolerance) R.converged = false;
+    for (int i = 0; i < nu; ++i) X(i, s) = x[i];
+  }
+}
+
 }  // namespace
 
 WalkerResult solve_random_walker(const WalkerProblem& P, const WalkerOptions& o) {
@@ -56,42 +223,40 @@ WalkerResult solve_random_walker(const WalkerProblem& P, const WalkerOptions& o)
   const int systems = K - 1;
   const double inv_h2[3] = {1 / (P.spacing.x() * P.spacing.x()), 1 / (P.spacing.y() * P.spacing.y()),
                             1 / (P.spacing.z() * P.spacing.z())};
-  std::vector<Eigen::Triplet<double>> trip;
-  trip.reserve(static_cast<std::size_t>(nu) * 7);
-  Eigen::MatrixXd B = Eigen::MatrixXd::Zero(nu, systems);
-  const std::ptrdiff_t stride[3] = {1, nx, static_cast<std::ptrdiff_t>(nx) * ny};
-  for (int k = 0; k < nz; ++k)
-    for (int j = 0; j < ny; ++j)
-      for (int i = 0; i < nx; ++i) {
-        const std::size_t v = static_cast<std::size_t>(i) + nx * (static_cast<std::size_t>(j) + static_cast<std::size_t>(ny) * k);
-        const int row = unknown[v];
-        if (row < 0) continue;
-        double diag = 0;
-        const int c[3] = {i, j, k}, lim[3] = {nx, ny, nz};
-        for (int a = 0; a < 3; ++a)
-          for (int d : {-1, 1}) {
-            if (c[a] + d < 0 || c[a] + d >= lim[a]) continue;
-            const std::size_t u = v + d * stride[a];
-            if (P.seeds[u] < 0) continue;  // outside the domain: no edge (Neumann boundary)
-            double g = P.intensity[v] - P.intensity[u];
-            double w = std::max(kMinWeight, std::exp(-P.beta * g * g)) * inv_h2[a];
-            diag += w;
-            if (unknown[u] >= 0) {
-              trip.emplace_back(row, unknown[u], -w);
-            } else {
-              int s = P.seeds[u] - 1;
-              if (s < systems) B(row, s) += w;
-            }
-          }
-        trip.emplace_back(row, row, diag);
-      }
-  Eigen::SparseMatrix<double> L(nu, nu);
-  L.setFromTriplets(trip.begin(), trip.end());
-  trip.clear();
-  trip.shrink_to_fit();
-
   Eigen::MatrixXd X(nu, systems);
   if (o.solver == Solver::Cholmod) {
+    std::vector<Eigen::Triplet<double>> trip;
+    trip.reserve(static_cast<std::size_t>(nu) * 7);
+    Eigen::MatrixXd B = Eigen::MatrixXd::Zero(nu, systems);
+    const std::ptrdiff_t stride[3] = {1, nx, static_cast<std::ptrdiff_t>(nx) * ny};
+    for (int k = 0; k < nz; ++k)
+      for (int j = 0; j < ny; ++j)
+        for (int i = 0; i < nx; ++i) {
+          const std::size_t v = static_cast<std::size_t>(i) + nx * (static_cast<std::size_t>(j) + static_cast<std::size_t>(ny) * k);
+          const int row = unknown[v];
+          if (row < 0) continue;
+          double diag = 0;
+          const int c[3] = {i, j, k}, lim[3] = {nx, ny, nz};
+          for (int a = 0; a < 3; ++a)
+            for (int d : {-1, 1}) {
+              if (c[a] + d < 0 || c[a] + d >= lim[a]) continue;
+              const std::size_t u = v + d * stride[a];
+              if (P.seeds[u] < 0) continue;  // outside the domain: no edge (Neumann boundary)
+              const double w = edge_weight(P, v, u, inv_h2[a]);
+              diag += w;
+              if (unknown[u] >= 0) {
+                trip.emplace_back(row, unknown[u], -w);
+              } else {
+                int s = P.seeds[u] - 1;
+                if (s < systems) B(row, s) += w;
+              }
+            }
+          trip.emplace_back(row, row, diag);
+        }
+    Eigen::SparseMatrix<double> L(nu, nu);
+    L.setFromTriplets(trip.begin(), trip.end());
+    trip.clear();
+    trip.shrink_to_fit();
     Eigen::CholmodSupernodalLLT<Eigen::SparseMatrix<double>> chol;
     chol.compute(L);
     if (chol.info() != Eigen::Success) throw Error("random walker: CHOLMOD factorisation failed");
@@ -100,26 +265,13 @@ WalkerResult solve_random_walker(const WalkerProblem& P, const WalkerOptions& o)
   } else {
     // Jacobi (diagonal) preconditioning: measured on the phantom's bones, incomplete Cholesky
     // saved few iterations (mc3: 172 against 163) at four times the cost of each, plus its
-    // factorisation: the diagonal one is 4-5 times faster for the same labels.
-    Eigen::ConjugateGradient<Eigen::SparseMatrix<double>, Eigen::Lower | Eigen::Upper,
-                             Eigen::DiagonalPreconditioner<double>>
-        cg;
-    cg.setTolerance(o.tolerance);
-    cg.setMaxIterations(o.max_iterations);
-    cg.compute(L);
-    if (cg.info() != Eigen::Success) throw Error("random walker: preconditioner failed");
-    for (int s = 0; s < systems; ++s) {
-      Eigen::VectorXd x0 = Eigen::VectorXd::Constant(nu, 1.0 / K);
-      if (!o.initial.empty()) {
-        if (o.initial.size() != n * K) throw Error("random walker: warm start of the wrong size");
-        for (std::size_t v = 0; v < n; ++v)
-          if (unknown[v] >= 0) x0[unknown[v]] = o.initial[v * K + s];
-      }
-      X.col(s) = cg.solveWithGuess(B.col(s), x0);
-      R.iterations += static_cast<int>(cg.iterations());
-      R.residual = std::max(R.residual, cg.error());
-      if (cg.info() != Eigen::Success) R.converged = false;
-    }
+    // factorisation: the diagonal one is 4-5 times faster for the same labels. Matrix-free
+    // (StencilSystem): no assembly, and a third of an assembled matrix's memory traffic.
+    if (!o.initial.empty() && o.initial.size() != n * K) throw Error("random walker: warm start of the wrong size");
+    if (o.tolerance < 1e-5)
+      solve_stencil<double>(P, o, unknown, nu, inv_h2, systems, X, R);
+    else
+      solve_stencil<float>(P, o, unknown, nu, inv_h2, systems, X, R);
   }
   for (std::size_t v = 0; v < n; ++v) {
     int row = unknown[v];

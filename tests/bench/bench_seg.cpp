@@ -6,6 +6,7 @@
 #include <time.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <cmath>
 #include <cstring>
 #include <filesystem>
@@ -31,8 +32,10 @@ namespace fs = std::filesystem;
 
 namespace {
 
-// The subject every case reads: made once, kept under /tmp, keyed by the options that shape it.
+// The subject every case reads: made once, kept under /tmp, keyed by the options that shape it;
+// or $HAND_BENCH_SEG_SUBJECT, a subject made with the same options (ctest's fixture.phantom05).
 std::string subject() {
+  if (const char* given = std::getenv("HAND_BENCH_SEG_SUBJECT")) return given;
   phantom::PhantomOptions o;
   o.voxel_mm = 0.5;
   o.poses = 2;
