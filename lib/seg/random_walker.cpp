@@ -192,6 +192,61 @@ void solve_stencil(const WalkerProblem& P, const WalkerOptions& o, const std::ve
 
 }  // namespace
 
+namespace {
+
+// The problem on 2x2x2 blocks: a block is outside when none of its voxels is in the domain,
+// else its intensity is the mean over its domain voxels and it is a seed of the class most of
+// its seeded voxels have (free when it has none). Its solution, copied to every voxel of each
+// block, is a start from which fine CG has mostly high-frequency error left to remove.
+std::vector<float> coarse_start(const WalkerProblem& P, const WalkerOptions& o) {
+  const int K = P.classes;
+  const Eigen::Vector3i d = P.dims, c((d.array() + 1) / 2);
+  const std::size_t nc = static_cast<std::size_t>(c.x()) * c.y() * c.z();
+  std::vector<float> g(nc, 0.f);
+  std::vector<int> seeds(nc, -1), count(nc, 0);
+  std::vector<int> votes(nc * (K + 1), 0);
+  auto block = [&](int i, int j, int k) {
+    return static_cast<std::size_t>(i / 2) + c.x() * (static_cast<std::size_t>(j / 2) + static_cast<std::size_t>(c.y()) * (k / 2));
+  };
+  for (int k = 0; k < d.z(); ++k)
+    for (int j = 0; j < d.y(); ++j)
+      for (int i = 0; i < d.x(); ++i) {
+        const std::size_t v = static_cast<std::size_t>(i) + d.x() * (static_cast<std::size_t>(j) + static_cast<std::size_t>(d.y()) * k);
+        if (P.seeds[v] < 0) continue;
+        const std::size_t b = block(i, j, k);
+        g[b] += P.intensity[v];
+        ++count[b];
+        ++votes[b * (K + 1) + P.seeds[v]];
+      }
+  for (std::size_t b = 0; b < nc; ++b) {
+    if (count[b] == 0) continue;
+    g[b] /= static_cast<float>(count[b]);
+    int best = 0;
+    for (int l = 1; l <= K; ++l)
+      if (votes[b * (K + 1) + l] > (best ? votes[b * (K + 1) + best] : 0)) best = l;
+    seeds[b] = best;
+  }
+  WalkerProblem C = P;
+  C.dims = c;
+  C.spacing = 2 * P.spacing;
+  C.intensity = g.data();
+  C.seeds = seeds.data();
+  WalkerOptions co = o;
+  co.initial.clear();
+  const WalkerResult r = solve_random_walker(C, co);
+  std::vector<float> start(static_cast<std::size_t>(d.prod()) * K);
+  for (int k = 0; k < d.z(); ++k)
+    for (int j = 0; j < d.y(); ++j)
+      for (int i = 0; i < d.x(); ++i) {
+        const std::size_t v = static_cast<std::size_t>(i) + d.x() * (static_cast<std::size_t>(j) + static_cast<std::size_t>(d.y()) * k);
+        const std::size_t b = block(i, j, k);
+        for (int l = 0; l < K; ++l) start[v * K + l] = r.probability[b * K + l];
+      }
+  return start;
+}
+
+}  // namespace
+
 WalkerResult solve_random_walker(const WalkerProblem& P, const WalkerOptions& o) {
   auto t0 = std::chrono::steady_clock::now();
   const int nx = P.dims.x(), ny = P.dims.y(), nz = P.dims.z();
@@ -268,10 +323,18 @@ WalkerResult solve_random_walker(const WalkerProblem& P, const WalkerOptions& o)
     // factorisation: the diagonal one is 4-5 times faster for the same labels. Matrix-free
     // (StencilSystem): no assembly, and a third of an assembled matrix's memory traffic.
     if (!o.initial.empty() && o.initial.size() != n * K) throw Error("random walker: warm start of the wrong size");
+    WalkerOptions warm;
+    const bool nested = o.initial.empty() && o.coarse_start_unknowns > 0 && nu >= o.coarse_start_unknowns &&
+                        P.dims.minCoeff() >= 4;
+    if (nested) {
+      warm = o;
+      warm.initial = coarse_start(P, o);
+    }
+    const WalkerOptions& use = nested ? warm : o;
     if (o.tolerance < 1e-5)
-      solve_stencil<double>(P, o, unknown, nu, inv_h2, systems, X, R);
+      solve_stencil<double>(P, use, unknown, nu, inv_h2, systems, X, R);
     else
-      solve_stencil<float>(P, o, unknown, nu, inv_h2, systems, X, R);
+      solve_stencil<float>(P, use, unknown, nu, inv_h2, systems, X, R);
   }
   for (std::size_t v = 0; v < n; ++v) {
     int row = unknown[v];

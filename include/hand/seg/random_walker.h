@@ -35,6 +35,10 @@ struct WalkerOptions {
   /// CG warm start: for each free voxel, an initial probability per class (classes values
   /// per voxel, same layout as the output); empty for a cold start.
   std::vector<float> initial;
+  /// Nested iteration: without `initial`, CG starts from the solution of the same problem on
+  /// a grid twice as coarse (2x2x2 blocks: mean intensity, majority seed, recursively) when
+  /// there are at least this many free voxels; 0 never.
+  int coarse_start_unknowns = 20000;
 };
 
 struct WalkerResult {
