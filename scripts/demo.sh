@@ -119,6 +119,10 @@ print(f"   full model {a['FMR_deg']:.2f} deg / {a['FMx_mm']:.2f} mm, partial {a[
 print(f"   unseen poses (leave one out): full {l['FMR_deg']:.2f} deg / {l['FMx_mm']:.2f} mm, partial {l['PMR_deg']:.2f} deg / {l['PMx_mm']:.2f} mm")
 if t:
     print(f"   against the truth rig: axes within {t['max_axis_deg']:.2f} deg, centres within {t['max_centre_mm']:.2f} mm")
+tf = f["figures"].get("truth_fit")
+if tf:
+    print(f"   against the same fit of the truth transforms: axes within {tf['max_axis_deg']:.2f} deg, "
+          f"centres within {tf['max_centre_mm']:.2f} mm (the pipeline's own error)")
 k = json.load(open(f"{out}/hrig-ik.json"))["figures"]["keyframes"]
 print("   thumb opposition: gaps " + ", ".join(f"{x['finger']} {x['gap_mm']:.2f} mm" for x in k) +
       "; pads " + ", ".join(f"{x['normal_angle_deg']:.0f}" for x in k) + " deg from facing each other")

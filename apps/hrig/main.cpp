@@ -127,7 +127,7 @@ json compare_rigs(const rig::Rig& fit, const rig::Rig& ref, double& worst_axis, 
 // ---------------------------------------------------------------------------------------
 
 int run_fit(cli::Tool& tool, const Inputs& in, const std::string& out_arg, bool naive,
-            const std::string& truth_arg, rig::FitOptions o) {
+            const std::string& truth_arg, const std::string& truth_transforms, rig::FitOptions o) {
   const rig::Skeleton sk = load_skeleton(in);
   std::string tpath = in.transforms;
   if (tpath.empty()) {
@@ -181,6 +181,25 @@ int run_fit(cli::Tool& tool, const Inputs& in, const std::string& out_arg, bool 
                                  {"max_axis_deg", wa}, {"max_centre_mm", wc}});
     truth_line = "; against " + truth + ": axes within " + fixed(wa, 3) + "°, centres within " + fixed(wc, 3) + " mm";
     log::info("hrig: against " + truth + ": worst axis " + fixed(wa, 3) + "°, worst centre " + fixed(wc, 3) + " mm");
+  }
+  // The truth rig's residuals are partly indistinguishable from its axes and centres (their
+  // linear part), so the rig the same fit finds on the exact transforms is the reference a
+  // measured rig can be held to.
+  std::string truth_t = truth_transforms;
+  if (truth_t.empty() && !in.subject.empty() && fs::exists(in.dir() / "truth" / "transforms.json"))
+    truth_t = (in.dir() / "truth" / "transforms.json").string();
+  if (!truth_t.empty() && truth_t != tpath) {
+    rig::FitOptions ro = o;
+    ro.leave_one_out = false;
+    const rig::PoseTransforms TT = rig::load_transforms(truth_t);
+    const rig::Rig ref = naive ? rig::naive_rig(sk, TT, g, ro) : rig::fit_rig(sk, TT, g, ro);
+    double wa = 0, wc = 0;
+    tool.summary().set("truth_fit", {{"file", truth_t}, {"joints", compare_rigs(rig, ref, wa, wc)},
+                                     {"max_axis_deg", wa}, {"max_centre_mm", wc}});
+    truth_line += "; against the same fit of " + truth_t + ": axes within " + fixed(wa, 3) + "°, centres within " +
+                  fixed(wc, 3) + " mm";
+    log::info("hrig: against the rig fitted to " + truth_t + ": worst axis " + fixed(wa, 3) + "°, worst centre " +
+              fixed(wc, 3) + " mm");
   }
 
   // Outputs, staged and committed together.
@@ -510,7 +529,7 @@ int main(int argc, char** argv) {
 
   Inputs fit_in, pose_in, sweep_in;
   rig::FitOptions fo;
-  std::string fit_out, truth, ranges = "skeleton";
+  std::string fit_out, truth, truth_transforms, ranges = "skeleton";
   bool naive = false, no_loo = false;
   CLI::App* fit = app.add_subcommand("fit", "Fit the rig (eqs. 1-5) to per-pose bone transforms");
   add_inputs(fit, fit_in, true, false);
@@ -519,6 +538,8 @@ int main(int argc, char** argv) {
                 "The paper's baseline rig (pivots at the parent's head, axes from the child's "
                 "principal directions): writes naive.json, naive-report.csv, naive-angles.csv");
   fit->add_option("--truth", truth, "Compare axes and centres with this rig (default: the subject's truth/rig.json)");
+  fit->add_option("--truth-transforms", truth_transforms,
+                  "Also fit these exact transforms and compare with that rig (default: the subject's truth/transforms.json)");
   fit->add_option("--ranges", ranges, "Ranges of motion: skeleton (its limits) or data (fitted angles ± margin)")
       ->capture_default_str();
   fit->add_option("--margin", fo.range_margin_deg, "Margin of --ranges data, degrees")
@@ -592,7 +613,7 @@ int main(int argc, char** argv) {
       if (ranges != "skeleton" && ranges != "data") throw CLI::ValidationError("--ranges", "must be skeleton or data");
       fo.ranges_from_data = ranges == "data";
       fo.leave_one_out = !no_loo;
-      return run_fit(tool, fit_in, fit_out, naive, truth, fo);
+      return run_fit(tool, fit_in, fit_out, naive, truth, truth_transforms, fo);
     }
     if (pose->parsed()) return run_pose(tool, pose_in, angles_path, pose_row, frame, sets, strict, partial, pose_out);
     return run_sweep(tool, sweep_in, joint, step, sweep_out);
