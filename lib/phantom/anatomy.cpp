@@ -73,14 +73,39 @@ double ellipsoid_value(const Eigen::Vector3d& p, const Eigen::Vector3d& r) {
   return k0 * (k0 - 1.0) / k1;
 }
 
+double BoneShape::shaft(const Eigen::Vector3d& p) const {
+  // A capsule whose axis bows dorsally (a parabola, zero at the base and head centres) and
+  // whose section radius varies as tri·cos 3φ, φ from dorsal: a rounded triangle with its
+  // apex dorsal and its flat side palmar.
+  const double y0 = base_radii.y(), y1 = head_center().y();
+  const double t = std::clamp((p.y() - y0) / std::max(y1 - y0, 1e-9), 0.0, 1.0);
+  const Eigen::Vector3d d(p.x(), p.y() - (y0 + t * (y1 - y0)), p.z() - 4 * bow * t * (1 - t));
+  double v = ellipsoid_value(d, Eigen::Vector3d(shaft_rx, 0.5 * (shaft_rx + shaft_rz), shaft_rz));
+  // cos φ from the 3D offset, so that the modulation fades out smoothly over the end caps.
+  const double rho = d.norm();
+  if (tri != 0 && rho > 1e-9) {
+    const double w = d.z() / rho;
+    v -= tri * (4 * w * w * w - 3 * w);
+  }
+  return v;
+}
+
 double BoneShape::outer(const Eigen::Vector3d& p) const {
-  if (carpal) return ellipsoid_value(p, radii);
-  double base = ellipsoid_value(p - Eigen::Vector3d(0, base_radii.y(), 0), base_radii);
-  double head = (p - head_center()).norm() - head_radius;
-  double shaft = capsule_value(p, Eigen::Vector3d(0, base_radii.y(), 0), head_center(), shaft_rx,
-                               shaft_rz);
-  // Blend widths in mm: the flare from the shaft into the articular ends.
-  return smooth_min(smooth_min(shaft, base, 2.5), head, 2.5);
+  double f;
+  if (carpal) {
+    f = ellipsoid_value(p, radii);
+  } else {
+    double base = ellipsoid_value(p - Eigen::Vector3d(0, base_radii.y(), 0), base_radii);
+    double head = tuft_radii.x() > 0 ? ellipsoid_value(p - head_center(), tuft_radii)
+                                     : (p - head_center()).norm() - head_radius;
+    // Blend widths in mm: the flare from the shaft into the articular ends.
+    f = smooth_min(smooth_min(shaft(p), base, 2.5), head, 2.5);
+  }
+  for (const Blob& b : blobs) {
+    double g = ellipsoid_value(p - b.center, b.radii);
+    f = b.carve ? -smooth_min(-f, g, b.blend) : smooth_min(f, g, b.blend);
+  }
+  return f;
 }
 
 double BoneShape::cortex(const Eigen::Vector3d& p) const {
@@ -96,11 +121,31 @@ double BoneShape::cortex(const Eigen::Vector3d& p) const {
 double BoneShape::cancellous(const Eigen::Vector3d& p) const { return outer(p) + cortex(p); }
 
 Eigen::AlignedBox3d BoneShape::local_box() const {
-  if (carpal) return Eigen::AlignedBox3d(-radii, radii);
-  double rx = std::max({base_radii.x(), shaft_rx, head_radius});
-  double rz = std::max({base_radii.z(), shaft_rz, head_radius});
-  return Eigen::AlignedBox3d(Eigen::Vector3d(-rx, -0.01, -rz) - Eigen::Vector3d::Constant(0.5),
-                             Eigen::Vector3d(rx, length, rz) + Eigen::Vector3d::Constant(0.5));
+  Eigen::AlignedBox3d box;
+  if (carpal) {
+    box = Eigen::AlignedBox3d(-radii, radii);
+  } else {
+    Eigen::Vector3d head = tuft_radii.x() > 0 ? tuft_radii : Eigen::Vector3d::Constant(head_radius);
+    double rx = std::max({base_radii.x(), shaft_rx + tri, head.x()});
+    double rz = std::max({base_radii.z(), shaft_rz + tri, head.z()});
+    box = Eigen::AlignedBox3d(Eigen::Vector3d(-rx, -0.01, -rz),
+                              Eigen::Vector3d(rx, length, rz + std::max(bow, 0.0)));
+  }
+  for (const Blob& b : blobs)
+    if (!b.carve) box.extend(Eigen::AlignedBox3d(b.center - b.radii, b.center + b.radii));
+  box.min().array() -= 0.5;
+  box.max().array() += 0.5;
+  return box;
+}
+
+Eigen::Vector3d BoneShape::exit_point(const Eigen::Vector3d& from, const Eigen::Vector3d& dir) const {
+  double lo = 0, hi = 0.25;
+  while (outer(from + hi * dir) < 0 && hi < 100) lo = hi, hi += 0.25;
+  for (int i = 0; i < 40; ++i) {
+    double mid = 0.5 * (lo + hi);
+    (outer(from + mid * dir) < 0 ? lo : hi) = mid;
+  }
+  return from + lo * dir;
 }
 
 double SoftPart::value(const Eigen::Vector3d& p) const {
@@ -160,24 +205,62 @@ Anatomy build_anatomy(const rig::Skeleton& skeleton) {
                       : Eigen::Vector3d(1.3 * l.rx, 2.8, 1.35 * l.rz);
     b.cortex_shaft = mc ? 1.4 : dist ? 0.8 : 1.2;
     b.cortex_end = dist ? 0.5 : 0.6;
+    // Asymmetry that registration can lock onto, each feature several voxels and wider than
+    // the cortex: shafts palmar-concave (bowed dorsally) with a flat palmar face, bases with
+    // palmar tubercles (phalanges; the collateral ligaments' insertions) or a dorsal-radial
+    // one (metacarpals; the wrist extensors'), heads with a palmar intercondylar groove, and
+    // the distal tufts flattened.
+    b.bow = 0.025 * l.length;
+    b.tri = (mc ? 0.13 : 0.14) * l.rz;
+    const Eigen::Vector3d& br = b.base_radii;
+    if (mc) {
+      b.blobs.push_back({{-0.4 * br.x(), 1.2 * br.y(), 0.55 * br.z()},
+                         {0.45 * br.x(), 0.9 * br.y(), 0.45 * br.z()}, 1.5, false});
+    } else {
+      for (double side : {-1.0, 1.0})
+        b.blobs.push_back({{side * 0.45 * br.x(), 1.1 * br.y(), -0.6 * br.z()},
+                           {0.42 * br.x(), 0.8 * br.y(), 0.42 * br.z()}, 1.5, false});
+    }
+    const double hr = b.head_radius;
+    if (dist) {
+      b.tuft_radii = Eigen::Vector3d(1.1 * hr, hr, 0.9 * hr);
+    } else {
+      const Eigen::Vector3d u = Eigen::Vector3d(0, 1, -1).normalized();
+      const double a = 0.7 * hr, depth = 0.18 * hr;
+      b.blobs.push_back({b.head_center() + (hr + a - depth) * u, {0.35 * hr, a, a}, 1.0, true});
+    }
   }
+  // Carpals: an ellipsoid with distinct radii and blobs for their characteristic shapes
+  // (x ulnar, y distal, z dorsal): the capitate's round proximal head, the hamate's palmar
+  // hook, the trapezoid's dorsal wedge, the trapezium's palmar tubercle and distal saddle,
+  // the scaphoid's distal tubercle and ulnar concavity, the lunate's distal concavity, the
+  // triquetrum's ulnar apex and pisiform facet, the pisiform's distal-palmar lobe.
   struct Carpal {
     const char* name;
     Eigen::Vector3d center, radii;
+    std::vector<Blob> blobs;
   };
   const Carpal carpals[] = {
-      {"capitate", {-5, -8.5, 0.5}, {4.2, 7.0, 5.5}},
-      {"hamate", {9, -7.5, 0}, {6.5, 5.0, 5.0}},
-      {"trapezoid", {-14.5, -5.5, 0}, {3.6, 4.0, 4.5}},
-      {"trapezium", {-21.2, -12.5, -5.25}, {5.0, 5.0, 5.0}},
-      {"scaphoid", {-14.5, -19.5, 0}, {5.0, 5.0, 5.0}},
-      {"lunate", {-3, -22.5, 1}, {4.5, 5.0, 5.0}},
-      {"triquetrum", {8, -19.5, 0}, {4.5, 4.5, 4.5}},
-      {"pisiform", {8.5, -19.5, -10}, {3.5, 3.5, 3.5}}};
+      {"capitate", {-5, -8.5, 0.5}, {3.6, 6.5, 5.2},
+       {{{0.3, -3.0, -0.3}, {3.8, 4.2, 4.6}, 2.0, false}, {{0, 5, -6.5}, {3, 3, 3}, 1.5, true}}},
+      {"hamate", {9, -7.5, 0}, {6.0, 5.0, 4.6},
+       {{{1.5, 1.0, -4.2}, {1.8, 2.4, 2.6}, 1.5, false}}},
+      {"trapezoid", {-14.5, -5.5, 0}, {2.8, 4.2, 4.3},
+       {{{0.6, 0.8, 1.8}, {3.2, 3.8, 2.6}, 1.5, false}}},
+      {"trapezium", {-21.2, -12.5, -5.25}, {5.0, 4.2, 4.6},
+       {{{-1.0, 0.5, -3.8}, {2.0, 2.5, 2.0}, 1.5, false},
+        {{-1.5, 6.5, 0}, {5.0, 3.0, 2.5}, 1.5, true}}},
+      {"scaphoid", {-14.5, -19.5, 0}, {3.6, 5.6, 4.2},
+       {{{-0.5, 3.2, -2.8}, {2.2, 2.2, 2.2}, 1.5, false}, {{5.5, 3.5, 0}, {3.5, 3.5, 3.5}, 1.5, true}}},
+      {"lunate", {-3, -22.5, 1}, {4.0, 4.6, 5.4}, {{{1.2, 6.0, 1.5}, {4, 4, 4}, 1.5, true}}},
+      {"triquetrum", {8, -19.5, 0}, {4.4, 3.4, 4.6},
+       {{{3.0, -1.2, 1.2}, {2.6, 2.6, 2.6}, 1.5, false}, {{0.5, 0, -7.5}, {3.5, 3.5, 3.5}, 1.5, true}}},
+      {"pisiform", {8.5, -19.5, -10}, {2.4, 3.8, 3.0}, {{{0.8, 1.8, -1.0}, {1.8, 2.0, 1.6}, 1.5, false}}}};
   for (const auto& c : carpals) {
     BoneShape& b = A.bones[idx(c.name)];
     b.carpal = true;
     b.radii = c.radii;
+    b.blobs = c.blobs;
     b.cortex_end = 0.6;
     b.to_world = Eigen::Isometry3d::Identity();
     b.to_world.translation() = c.center;
@@ -272,11 +355,17 @@ Anatomy build_anatomy(const rig::Skeleton& skeleton) {
         double r = side < 0 ? (mc || n.rfind("prox", 0) == 0 ? 1.5 : 1.2) : 0.8;
         double rx = side < 0 ? 1.3 * r : 2.2 * r, rz = side < 0 ? 0.9 * r : 0.8 * r;
         double clearance = 0.7 + rz;
-        Eigen::Vector3d p0(0, b.base_radii.y(), side * (b.base_radii.z() + clearance));
-        Eigen::Vector3d p1(0, 0.5 * b.length, side * (b.shaft_rz + clearance));
-        Eigen::Vector3d p2(0, b.head_center().y(), side * (b.head_radius + clearance));
-        A.tendons.push_back({bi, p0, p1, rx, rz});
-        A.tendons.push_back({bi, p1, p2, rx, rz});
+        // Through points `clearance` off the bone's surface (which bows) on its midline: at
+        // the base, the quarters of the shaft and the head.
+        const double y0 = b.base_radii.y(), y1 = b.head_center().y();
+        Eigen::Vector3d prev;
+        for (int k = 0; k <= 4; ++k) {
+          const Eigen::Vector3d inside(0, y0 + 0.25 * k * (y1 - y0), b.bow * k * (4 - k) / 4.0);
+          const Eigen::Vector3d dir(0, 0, side);
+          const Eigen::Vector3d q = b.exit_point(inside, dir) + clearance * dir;
+          if (k > 0) A.tendons.push_back({bi, prev, q, rx, rz});
+          prev = q;
+        }
       }
     }
   }

@@ -12,10 +12,21 @@
 
 namespace hand::phantom {
 
+/// An ellipsoid added to a bone (smooth union) or carved from it (smooth difference), in the
+/// bone's local frame: tubercles, hooks, articular facets, intercondylar grooves.
+struct Blob {
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();
+  Eigen::Vector3d radii = Eigen::Vector3d::Ones();
+  double blend = 1.5;  ///< smooth-union / difference width, mm
+  bool carve = false;
+};
+
 /// A bone in its local frame: the long axis is +y from the base (y = 0) to the distal end
-/// (y = length), +z dorsal, +x = y × z. Long bones: a base ellipsoid, an elliptic shaft and a
-/// spherical head whose centre is the joint centre of the next joint; carpals: an ellipsoid
-/// centred at the origin.
+/// (y = length), +z dorsal, +x = y × z. Long bones: a base ellipsoid, a shaft bowed dorsally
+/// (palmar-concave) with a rounded-triangular section (flat palmar face), and a head whose
+/// centre is the joint centre of the next joint (a sphere, an ellipsoid for the distal tufts);
+/// carpals: an ellipsoid centred at the origin. Both with blobs added or carved, so that no
+/// bone maps onto itself under a rotation (rigid registration must be able to find it).
 struct BoneShape {
   std::string name;
   bool carpal = false;
@@ -23,6 +34,11 @@ struct BoneShape {
   Eigen::Vector3d base_radii = Eigen::Vector3d::Ones(); ///< base ellipsoid (x, y, z), mm
   double shaft_rx = 1, shaft_rz = 1;                   ///< shaft half-widths, mm
   double head_radius = 1;                              ///< head sphere, mm
+  /// Tuft ellipsoid instead of the head sphere (distal phalanges: no joint beyond), mm; 0: none.
+  Eigen::Vector3d tuft_radii = Eigen::Vector3d::Zero();
+  double bow = 0;  ///< dorsal displacement of the shaft's middle, mm
+  double tri = 0;  ///< section radius +tri dorsally and at the palmar corners, -tri mid-palmar, mm
+  std::vector<Blob> blobs;
   Eigen::Vector3d radii = Eigen::Vector3d::Ones();     ///< carpal ellipsoid, mm
   double cortex_shaft = 1.2, cortex_end = 0.6;         ///< cortical thickness, mm
   Eigen::Isometry3d to_world = Eigen::Isometry3d::Identity();  ///< local -> neutral world
@@ -37,6 +53,11 @@ struct BoneShape {
   double cortex(const Eigen::Vector3d& local) const;
   /// Local bounding box (min, max) of the whole bone.
   Eigen::AlignedBox3d local_box() const;
+  /// Where the ray from the inside point `from` along the unit `dir` leaves the bone (local).
+  Eigen::Vector3d exit_point(const Eigen::Vector3d& from, const Eigen::Vector3d& dir) const;
+
+ private:
+  double shaft(const Eigen::Vector3d& local) const;
 };
 
 /// Soft-tissue part attached to a bone: a capsule (segment + radius, elliptic section) or

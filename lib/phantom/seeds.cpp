@@ -133,19 +133,23 @@ Volume make_seeds(const Scene& scene, const PoseImages& img, const std::vector<i
       for (const auto& q : pts) cov += (q - c) * (q - c).transpose();
       Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> es(cov);
       Eigen::Vector2d dir = es.eigenvectors().col(1);
-      const Eigen::Vector2d* start = &pts[0];
-      for (const auto& q : pts)
-        if ((q - c).squaredNorm() < (*start - c).squaredNorm()) start = &q;
-      // Along the bone, as a person strokes it: over about 90% of its length on this slice.
+      // Along the bone, as a person strokes it: over about 90% of its length on this slice, in
+      // two pieces (a bowed or flexed bone leaves a single straight stroke early).
       double lo = 1e9, hi = -1e9;
       for (const auto& q : pts) {
         double t = (q - c).dot(dir);
         lo = std::min(lo, t);
         hi = std::max(hi, t);
       }
-      if (stroke(pl, static_cast<int>((*start)[0]), static_cast<int>((*start)[1]), s, dir[0], dir[1],
-                 std::max(2, static_cast<int>(0.45 * (hi - lo))), label, deep_inside(0.3)) > 0)
-        ++bone_strokes;
+      for (double at : {0.275, 0.725}) {
+        const Eigen::Vector2d aim = c + (lo + at * (hi - lo)) * dir;
+        const Eigen::Vector2d* start = &pts[0];
+        for (const auto& q : pts)
+          if ((q - aim).squaredNorm() < (*start - aim).squaredNorm()) start = &q;
+        if (stroke(pl, static_cast<int>((*start)[0]), static_cast<int>((*start)[1]), s, dir[0], dir[1],
+                   std::max(2, static_cast<int>(0.225 * (hi - lo))), label, deep_inside(0.3)) > 0)
+          ++bone_strokes;
+      }
 
       // Background around the bone on the same slice: two cortical strokes and two in the
       // tendons or fat next to it, as a person outlines a bone's neighbourhood.

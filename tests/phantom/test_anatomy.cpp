@@ -1,6 +1,7 @@
 // Unit checks of the phantom's anatomy, truth rig, poses and imaging (private headers).
 #include <gtest/gtest.h>
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -243,4 +244,71 @@ TEST(PhantomDeterminism, SameSeedSameBytesAndObliqueWorldFrame) {
     sum += (labels.data[v] > 0) + (vox.data[v] > 0);
   }
   EXPECT_GT(2.0 * agree / sum, 0.9);  // 2 mm voxels: coarse, but far from a misplaced frame
+}
+
+TEST(PhantomAnatomy, EveryBoneShapePinsItsRotation) {
+  // Point-to-plane ICP on a bone's cancellous surface: a small rotation ω (about the surface
+  // centroid) with the best translation moves the surface along its normals by an RMS of
+  // lever·|ω|, lever² the smallest eigenvalue of the rotational Schur complement of
+  // H = Σ a_f [c_f × n_f; n_f][c_f × n_f; n_f]^T over the faces, divided by the area. A
+  // half turn about a principal axis must not map the surface onto itself either.
+  const Anatomy& A = anatomy();
+  mesh::ImplicitMeshOptions mo;
+  mo.facet_size_mm = 0.7;
+  double worst_lever = 1e9, worst_flip = 1e9;
+  std::string worst_lever_bone, worst_flip_bone;
+  for (const BoneShape& bone : A.bones) {
+    auto f = [&](const Eigen::Vector3d& p) { return bone.cancellous(p); };
+    auto box = bone.local_box();
+    TriMesh m = mesh::mesh_implicit(f, box.center(), 0.5 * box.diagonal().norm() + 1.5, mo);
+    const int nf = static_cast<int>(m.F.rows());
+    Eigen::MatrixXd C(nf, 3), N(nf, 3);
+    Eigen::VectorXd a(nf);
+    for (int i = 0; i < nf; ++i) {
+      Eigen::Vector3d p0 = m.V.row(m.F(i, 0)), p1 = m.V.row(m.F(i, 1)), p2 = m.V.row(m.F(i, 2));
+      Eigen::Vector3d n = (p1 - p0).cross(p2 - p0);
+      a[i] = 0.5 * n.norm();
+      N.row(i) = n.normalized();
+      C.row(i) = (p0 + p1 + p2) / 3;
+    }
+    const double area = a.sum();
+    Eigen::Vector3d c0 = (C.transpose() * a) / area;
+    Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
+    Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+    for (int i = 0; i < nf; ++i) {
+      Eigen::Vector3d r = C.row(i).transpose() - c0, n = N.row(i).transpose();
+      Eigen::Matrix<double, 6, 1> J;
+      J << r.cross(n), n;
+      H += a[i] * J * J.transpose();
+      cov += a[i] * r * r.transpose();
+    }
+    Eigen::Matrix3d S = H.topLeftCorner<3, 3>() -
+                        H.topRightCorner<3, 3>() * H.bottomRightCorner<3, 3>().inverse() *
+                            H.bottomLeftCorner<3, 3>();
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(S);
+    const double lever = std::sqrt(std::max(0.0, es.eigenvalues()[0]) / area);
+    Eigen::Vector3d weak = es.eigenvectors().col(0);
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> pa(cov);
+    double flip = 1e9;
+    for (int k = 0; k < 3; ++k) {
+      Eigen::Matrix3d R = Eigen::AngleAxisd(M_PI, pa.eigenvectors().col(k)).toRotationMatrix();
+      double s2 = 0;
+      for (int i = 0; i < nf; ++i) {
+        double v = f(c0 + R * (C.row(i).transpose() - c0));
+        s2 += a[i] * v * v;
+      }
+      flip = std::min(flip, std::sqrt(s2 / area));
+    }
+    std::printf("%-10s area %6.0f mm², lever %.2f mm (weakest about local %+.2f %+.2f %+.2f), "
+                "half-turn residual %.2f mm\n",
+                bone.name.c_str(), area, lever, weak.x(), weak.y(), weak.z(), flip);
+    if (lever < worst_lever) worst_lever = lever, worst_lever_bone = bone.name;
+    if (flip < worst_flip) worst_flip = flip, worst_flip_bone = bone.name;
+  }
+  std::printf("weakest lever %.2f mm (%s), smallest half-turn residual %.2f mm (%s)\n", worst_lever,
+              worst_lever_bone.c_str(), worst_flip, worst_flip_bone.c_str());
+  // Measured: 0.34 mm (pisiform), 0.09 mm (capitate); the symmetric bones before gave 0.06 mm
+  // (spheres: the meshing noise) and 0.03 mm (every bone: a half turn mapped it onto itself).
+  EXPECT_GE(worst_lever, 0.3);
+  EXPECT_GE(worst_flip, 0.07);
 }

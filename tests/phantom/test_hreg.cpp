@@ -12,7 +12,10 @@
 #include <vector>
 
 #include "hand/io/mesh_io.h"
+#include "hand/io/volume_io.h"
 #include "hand/reg/register_pose.h"
+#include "hand/seg/label_surface.h"
+#include "hand/seg/segment.h"
 #include "hand/rig/rig.h"
 #include "hand/rig/skeleton.h"
 
@@ -69,3 +72,47 @@ TEST(PhantomHreg, RegistersTheTruthMeshesOfTheSubjectAt08mm) { check_subject(HAN
 
 TEST(PhantomHreg, RegistersTheTruthMeshesOfTheFistAt05mm) { check_subject(HAND_FIXTURE_SUBJECT05); }
 
+
+// Through the real pipeline on the 0.5 mm fixture (neutral and fist): hseg's cancellous
+// labels, hsurf's meshes, hreg's registration, against the truth. The issue asks for a
+// rotation error median <= 0.3°, max <= 1°, translation median <= 0.1 mm. Measured with the
+// asymmetric bones (tubercles, grooves, bowed triangular shafts, irregular carpals): median
+// 0.62°, max 4.9° (carpals: trapezoid, pisiform, lunate), translation median 0.03 mm; before
+// them (symmetric bones) median 1.05° with 180° flips (prox1, dist1). Segmentation noise at
+// 0.5 mm (mean surface distance 0.08 mm) on the smallest bones keeps the issue's target out
+// of reach, so this guards what is reached and the gap stays open in the issue.
+TEST(PhantomHreg, RegistersTheSegmentedFistAt05mm) {
+  const std::string subject = HAND_FIXTURE_SUBJECT05;
+  const rig::Skeleton sk = rig::load_skeleton(subject + "/skeleton.json");
+  const rig::PoseTransforms truth = rig::load_transforms(subject + "/truth/transforms.json");
+  auto meshes = [&](const std::string& pose) {
+    const Volume mri = io::read_volume(subject + "/mri/" + pose + ".nii.gz");
+    const Volume seeds = io::read_volume(subject + "/seeds/" + pose + ".nii.gz");
+    const Volume labels = seg::segment_bones(mri, seeds, sk, seg::SegmentOptions{});
+    std::vector<int> ids;
+    for (const auto& b : sk.bones) ids.push_back(b.label);
+    return seg::label_surfaces(labels, ids);
+  };
+  const std::vector<TriMesh> neutral = meshes("p00");
+  const auto reg = reg::register_pose(sk, neutral, meshes("p01"));
+  const auto& bones = truth.poses.at("p01");
+  std::vector<double> rot, trans;
+  for (std::size_t b = 0; b < sk.bones.size(); ++b) {
+    const std::string& name = sk.bones[b].name;
+    ASSERT_TRUE(reg[b].present) << name;
+    const rig::Rigid& T = bones.at(name);
+    const Eigen::Isometry3d& R = reg[b].transform;
+    const Eigen::Vector3d c = neutral[b].V.colwise().mean().transpose();
+    rot.push_back(Eigen::AngleAxisd(R.linear() * T.linear().transpose()).angle() * 180 / kPi);
+    trans.push_back((R * c - T * c).norm());
+    std::printf("p01 %-10s rotation error %.3f deg, translation error %.3f mm (%s)\n", name.c_str(),
+                rot.back(), trans.back(), reg[b].summary.hypothesis.c_str());
+  }
+  const double rot_max = *std::max_element(rot.begin(), rot.end());
+  std::printf("p01 through hseg and hsurf: rotation error median %.3f max %.3f deg, translation "
+              "error median %.3f max %.3f mm\n",
+              median(rot), rot_max, median(trans), *std::max_element(trans.begin(), trans.end()));
+  EXPECT_LE(median(rot), 1.0);
+  EXPECT_LE(rot_max, 6.0);
+  EXPECT_LE(median(trans), 0.1);
+}
