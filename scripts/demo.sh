@@ -93,7 +93,7 @@ for pose, bones in reg.items():
         e = angle(t["rotation"], tru[pose][b]["rotation"]); rot.append(e)
         if e > 1: bad.append(f"{pose}/{b}")
 print(f"   rotation error median {statistics.median(rot):.2f} deg, max {max(rot):.1f} deg over {len(rot)} bone poses; "
-      f"{len(bad)} above 1 deg (the phantom's carpals are spheres and ellipsoids: issue 5)")
+      f"{len(bad)} above 1 deg (issue 5 asks median <= 0.3, max <= 1 deg)")
 PY
 echo "   registered meshes: $subject/reg/pNN/<bone>.obj"
 
