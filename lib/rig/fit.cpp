@@ -256,11 +256,41 @@ void set_ranges(const Eigen::MatrixXd& angles, const FitOptions& o, RigJoint& r)
   }
 }
 
+// Which fitted axis is the first DOF. With small abduction angles the two orders
+// Rot(a, phi) Rot(b, theta) and Rot(b, theta) Rot(a, phi) differ only at second order, so
+// measurement noise can make the swapped order fit a little better (seen through hseg and
+// hreg at MP II and IV: the flexion axis fitted as b). When the skeleton's ranges say
+// clearly which DOF moves more (widths 1.5 times apart) and the fitted angle spreads say the
+// opposite, the order swapped back is fitted too and kept unless its RMS rotation misfit is
+// above both sqrt(3) times the other's and kOrderToleranceDeg (a clearly worse fit means the
+// data really move that way). Measured through the pipeline: MP IV's swapped-back order fits
+// to 1.0° RMS against 0.8°, both within hreg's noise.
+constexpr double kOrderToleranceDeg = 1.0;
+
+AxisFit dof_order(const Joint& j, const JointSamples& s, const AxisFitOptions& o, const AxisFit& fit) {
+  auto width = [&](int d) { return j.dofs[d].max_deg - j.dofs[d].min_deg; };
+  auto spread = [](const AxisFit& f, int d) { return f.angles_deg.col(d).maxCoeff() - f.angles_deg.col(d).minCoeff(); };
+  const double w0 = width(0), w1 = width(1);
+  const bool first_wider = w0 > 1.5 * w1, second_wider = w1 > 1.5 * w0;
+  auto mismatched = [&](const AxisFit& f) {
+    return (first_wider && spread(f, 0) < spread(f, 1)) || (second_wider && spread(f, 1) < spread(f, 0));
+  };
+  if (!mismatched(fit)) return fit;
+  AxisFitOptions swapped = o;
+  swapped.starts = {{fit.axis_b, fit.axis_a}};
+  AxisFit alt = fit_axes(s, 2, swapped);
+  alt.starts += fit.starts;
+  // RMS rotation misfit of a fit: |r - p| is about half the angle between them.
+  auto rms_deg = [&](const AxisFit& f) { return 2 * std::sqrt(f.cost / static_cast<double>(s.motions.size())) * kDeg; };
+  return !mismatched(alt) && rms_deg(alt) <= std::max(std::sqrt(3.0) * rms_deg(fit), kOrderToleranceDeg) ? alt : fit;
+}
+
 // One joint with DOFs fitted to its samples: axes, signs, centre, residuals.
 RigJoint fit_joint(const Skeleton& sk, const Joint& j, const JointSamples& s,
                    const BoneGeometry& g, const FitOptions& o, AxisFit* fit_out) {
   RigJoint r = rig_joint_of(sk, j);
   AxisFit fit = fit_axes(s, r.dofs, o.axes);
+  if (r.dofs == 2) fit = dof_order(j, s, o.axes, fit);
   const bool have_child = j.child < static_cast<int>(g.have.size()) && g.have[j.child];
   const bool have_parent = j.parent < static_cast<int>(g.have.size()) && g.have[j.parent];
   const Eigen::Vector3d reference = have_child    ? g.centroid[j.child]
@@ -368,14 +398,16 @@ AxisFit fit_axes(const JointSamples& s, int dofs, const AxisFitOptions& o) {
   const Eigen::Vector3d e1 = es.eigenvectors().col(2), e2 = es.eigenvectors().col(1),
                         e3 = es.eigenvectors().col(0);
   std::vector<Start> starts;
-  if (dofs == 1) {
+  if (!o.starts.empty()) {
+    for (const auto& [a, b] : o.starts) starts.push_back({a, b});
+  } else if (dofs == 1) {
     starts = {{e1, e2}, {e2, e3}, {e3, e1}};
   } else {
     starts = {{e1, e2}, {e2, e1}, {e1, e3}, {e3, e1}};
   }
   std::mt19937 rng(o.seed);
   std::normal_distribution<double> N(0, 1);
-  for (int k = 0; k < o.random_starts; ++k) {
+  for (int k = 0; k < (o.starts.empty() ? o.random_starts : 0); ++k) {
     const Eigen::Vector3d u(N(rng), N(rng), N(rng)), w(N(rng), N(rng), N(rng));
     starts.push_back({u.normalized(), w - w.dot(u.normalized()) * u.normalized()});
   }

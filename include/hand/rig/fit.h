@@ -7,6 +7,7 @@
 #include <Eigen/Core>
 #include <map>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "hand/rig/rig.h"
@@ -35,6 +36,8 @@ struct AxisFitOptions {
   int random_starts = 4;    ///< seeded random starts besides the data-driven ones
   int max_iterations = 200;
   unsigned seed = 1;
+  /// When set, the only start (axis a, axis b): no data-driven or random ones.
+  std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> starts;
 };
 
 struct AxisFit {

@@ -4,12 +4,14 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <nlohmann/json.hpp>
 #include <random>
 
 #include "fit_costs.h"
 #include "hand/core/error.h"
 #include "hand/rig/fit.h"
 #include "hand/rig/rig.h"
+#include "hand/rig/skeleton.h"
 
 using namespace hand;
 using rig::Rigid;
@@ -281,4 +283,37 @@ TEST(RigFit, TooFewPosesIsAnError) {
   rig::JointSamples s = samples_of(j, pose_angles(1).topRows(1), 0, 0, rng);
   EXPECT_THROW(rig::fit_axes(s, 1), Error);
   EXPECT_THROW(rig::fit_axes(samples_of(j, pose_angles(1), 0, 0, rng), 3), Error);
+}
+
+// Small abduction makes the two orders of a 2-DOF joint nearly equivalent; data generated in
+// the other order (abduction first, here within ±3°) fit that order exactly, with the axes'
+// roles swapped. fit_rig keeps the skeleton's meaning (the first DOF, with the much wider
+// range, is flexion) because that order still fits within 1° RMS.
+TEST(RigFit, TwoDofOrderFollowsTheSkeletonsRanges) {
+  const rig::Skeleton sk = rig::skeleton_from_json(nlohmann::json::parse(R"({
+    "name": "two", "bones": [{"name": "mc", "label": 2, "parent": null}, {"name": "prox", "label": 3, "parent": "mc"}],
+    "joints": [{"name": "mp", "parent": "mc", "child": "prox", "dofs": 2, "dof_names": ["mp_flex", "mp_abd"],
+                "range_deg": [[-20, 90], [-20, 20]]}]})"), "test");
+  const Eigen::Vector3d flex = Eigen::Vector3d(1, 0.1, 0).normalized(), abd = Eigen::Vector3d(0, 0, 1);
+  const Eigen::Vector3d centre(2, 30, 1);
+  rig::PoseTransforms T;
+  for (int i = 0; i < 12; ++i) {
+    const double phi = i == 0 ? 0 : -15 + 100.0 * i / 11, theta = i == 0 ? 0 : 3 * std::sin(1.7 * i);
+    rig::Rigid M = rig::Rigid::Identity();
+    M.linear() = rig::axis_rotation(abd, theta) * rig::axis_rotation(flex, phi);  // abduction first
+    M.translation() = centre - M.linear() * centre;
+    const std::string pose = "p" + std::string(i < 10 ? "0" : "") + std::to_string(i);
+    T.poses[pose]["mc"] = rig::Rigid::Identity();
+    T.poses[pose]["prox"] = M;
+  }
+  // The child's centroid along its long axis (y), dorsal (z) up, so b points along d x a.
+  const rig::BoneGeometry g = rig::bone_geometry({Eigen::MatrixXd::Zero(1, 3), (Eigen::MatrixXd(1, 3) << 2, 45, 1).finished()});
+  rig::FitSummary s;
+  const rig::FitOptions options;
+  const rig::Rig r = rig::fit_rig(sk, T, g, options, &s);
+  const rig::RigJoint& j = r.joints[0];
+  // a within 3° (measured 2.6°: the other order's data bend it); b, sampled by ±3° only, is
+  // left loose by such data (measured 34° off) and not checked.
+  EXPECT_LT(std::min(angle_deg(j.axis_a, flex), angle_deg(j.axis_a, -flex)), 3.0);
+  EXPECT_GT(s.angles.at("p11").at("mp_flex"), 80);  // flexion recovered as the first DOF
 }
