@@ -38,7 +38,8 @@ foreach(src ${bench_srcs})
   add_executable(hand_${name} ${src})
   target_link_libraries(hand_${name} PRIVATE hand::core)
   # The rig benchmark builds the phantom's truth rig and poses (private headers).
-  target_include_directories(hand_${name} PRIVATE ${PROJECT_SOURCE_DIR}/lib/phantom)
+  target_include_directories(hand_${name} PRIVATE ${PROJECT_SOURCE_DIR}/lib/phantom
+    ${CMAKE_CURRENT_SOURCE_DIR}/unit)  # surface_jitter.h
   target_compile_definitions(hand_${name} PRIVATE HAND_BENCH_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data")
   hand_warnings(hand_${name})
   set_target_properties(hand_${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bench)

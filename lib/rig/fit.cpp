@@ -276,9 +276,7 @@ AxisFit dof_order(const Joint& j, const JointSamples& s, const AxisFitOptions& o
     return (first_wider && spread(f, 0) < spread(f, 1)) || (second_wider && spread(f, 1) < spread(f, 0));
   };
   if (!mismatched(fit)) return fit;
-  AxisFitOptions swapped = o;
-  swapped.starts = {{fit.axis_b, fit.axis_a}};
-  AxisFit alt = fit_axes(s, 2, swapped);
+  AxisFit alt = fit_axes(s, 2, o, fit.axis_b, fit.axis_a);
   alt.starts += fit.starts;
   // RMS rotation misfit of a fit: |r - p| is about half the angle between them.
   auto rms_deg = [&](const AxisFit& f) { return 2 * std::sqrt(f.cost / static_cast<double>(s.motions.size())) * kDeg; };
@@ -379,7 +377,23 @@ double seconds_since(std::chrono::steady_clock::time_point t0) {
 
 // ---------------------------------------------------------------------------------------
 
+namespace {
+AxisFit fit_axes_from(const JointSamples& s, int dofs, const AxisFitOptions& o, const Start* given);
+}  // namespace
+
 AxisFit fit_axes(const JointSamples& s, int dofs, const AxisFitOptions& o) {
+  return fit_axes_from(s, dofs, o, nullptr);
+}
+
+AxisFit fit_axes(const JointSamples& s, int dofs, const AxisFitOptions& o, const Eigen::Vector3d& a,
+                 const Eigen::Vector3d& b) {
+  const Start start{a, dofs == 2 ? b : a.unitOrthogonal()};
+  return fit_axes_from(s, dofs, o, &start);
+}
+
+namespace {
+
+AxisFit fit_axes_from(const JointSamples& s, int dofs, const AxisFitOptions& o, const Start* given) {
   check_samples(s, "joint samples");
   if (dofs != 1 && dofs != 2)
     throw Error("joint-axis fit", std::to_string(dofs) + " DOFs; the axis fit needs 1 or 2");
@@ -398,8 +412,8 @@ AxisFit fit_axes(const JointSamples& s, int dofs, const AxisFitOptions& o) {
   const Eigen::Vector3d e1 = es.eigenvectors().col(2), e2 = es.eigenvectors().col(1),
                         e3 = es.eigenvectors().col(0);
   std::vector<Start> starts;
-  if (!o.starts.empty()) {
-    for (const auto& [a, b] : o.starts) starts.push_back({a, b});
+  if (given) {
+    starts.push_back(*given);
   } else if (dofs == 1) {
     starts = {{e1, e2}, {e2, e3}, {e3, e1}};
   } else {
@@ -407,7 +421,7 @@ AxisFit fit_axes(const JointSamples& s, int dofs, const AxisFitOptions& o) {
   }
   std::mt19937 rng(o.seed);
   std::normal_distribution<double> N(0, 1);
-  for (int k = 0; k < (o.starts.empty() ? o.random_starts : 0); ++k) {
+  for (int k = 0; k < (given ? 0 : o.random_starts); ++k) {
     const Eigen::Vector3d u(N(rng), N(rng), N(rng)), w(N(rng), N(rng), N(rng));
     starts.push_back({u.normalized(), w - w.dot(u.normalized()) * u.normalized()});
   }
@@ -426,6 +440,8 @@ AxisFit fit_axes(const JointSamples& s, int dofs, const AxisFitOptions& o) {
   best.starts = static_cast<int>(starts.size());
   return best;
 }
+
+}  // namespace
 
 Eigen::VectorXd joint_angles(const RigJoint& joint, const Eigen::Matrix3d& R) {
   const Eigen::Quaterniond p = positive_quaternion(R);

@@ -17,7 +17,6 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
-#include <random>
 
 #include "bench_util.h"
 #include "hand/core/log.h"
@@ -26,6 +25,7 @@
 #include "hand/phantom/phantom.h"
 #include "hand/reg/register_pose.h"
 #include "hand/rig/rig.h"
+#include "surface_jitter.h"
 
 using namespace hand;
 namespace fs = std::filesystem;
@@ -49,24 +49,6 @@ std::string subject() {
   return dir.string();
 }
 
-// Every vertex moved within its tangent plane by up to `fraction` of the mean edge length.
-TriMesh jittered(TriMesh m, double fraction, unsigned seed) {
-  const reg::IcpTarget t(m.V, m.F);
-  double edge = 0;
-  for (Eigen::Index f = 0; f < m.F.rows(); ++f) edge += (m.V.row(m.F(f, 0)) - m.V.row(m.F(f, 1))).norm();
-  edge /= std::max<Eigen::Index>(1, m.F.rows());
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> u(-1, 1);
-  for (Eigen::Index i = 0; i < m.V.rows(); ++i) {
-    const Eigen::Vector3d n = t.normals().row(i).transpose();
-    Eigen::Vector3d d(u(rng), u(rng), u(rng));
-    d -= d.dot(n) * n;
-    if (d.norm() > 1) d.normalize();
-    m.V.row(i) += fraction * edge * d.transpose();
-  }
-  return m;
-}
-
 struct Data {
   rig::Skeleton sk;
   std::vector<std::string> poses;               // p01..p11
@@ -84,7 +66,7 @@ Data load() {
     std::vector<TriMesh> m;
     for (std::size_t b = 0; b < d.sk.bones.size(); ++b) {
       TriMesh x = io::read_mesh(dir + "/truth/bones/" + pose + "/cancellous/" + d.sk.bones[b].name + ".obj");
-      m.push_back(jitter ? jittered(std::move(x), 0.3, static_cast<unsigned>(b * 131 + pose.back())) : x);
+      m.push_back(jitter ? test::jittered(std::move(x), 0.3, static_cast<unsigned>(b * 131 + pose.back())) : x);
     }
     return m;
   };

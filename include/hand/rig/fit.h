@@ -7,7 +7,6 @@
 #include <Eigen/Core>
 #include <map>
 #include <string>
-#include <utility>
 #include <vector>
 
 #include "hand/rig/rig.h"
@@ -36,8 +35,6 @@ struct AxisFitOptions {
   int random_starts = 4;    ///< seeded random starts besides the data-driven ones
   int max_iterations = 200;
   unsigned seed = 1;
-  /// When set, the only start (axis a, axis b): no data-driven or random ones.
-  std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> starts;
 };
 
 struct AxisFit {
@@ -53,6 +50,9 @@ struct AxisFit {
 /// held at 0. Axis signs are not normalised here (see fit_rig).
 /// Throws hand::Error for dofs other than 1 or 2 or fewer than 2 poses.
 AxisFit fit_axes(const JointSamples& samples, int dofs, const AxisFitOptions& options = {});
+/// The same from one given start (axes a, b; b is ignored for 1 DOF) only.
+AxisFit fit_axes(const JointSamples& samples, int dofs, const AxisFitOptions& options,
+                 const Eigen::Vector3d& start_a, const Eigen::Vector3d& start_b);
 
 /// The angles (degrees) that best explain one relative rotation with the joint's axes held
 /// fixed: eq. (1) or (4) for a single pose. Used for held-out poses and the naive rig.
