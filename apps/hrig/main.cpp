@@ -250,7 +250,7 @@ void apply_sets(const std::vector<std::string>& sets, const rig::Skeleton& sk, r
 
 int run_pose(cli::Tool& tool, const Inputs& in, std::string angles_path, const std::string& row,
              int frame, const std::vector<std::string>& sets, bool strict, bool partial,
-             const std::string& out_arg) {
+             const std::string& root_from, const std::string& out_arg) {
   if (out_arg.empty()) throw CLI::ValidationError("pose", "give --out DIR");
   const rig::Skeleton sk = load_skeleton(in);
   const std::string rp = in.rig_path();
@@ -293,7 +293,21 @@ int run_pose(cli::Tool& tool, const Inputs& in, std::string angles_path, const s
     log::warn("hrig: " + m + " (clamped)");
   }
   const std::vector<TriMesh> meshes = read_meshes(sk, in.mesh_dir(), true);
-  const auto T = rig::forward_kinematics(sk, rig, q, rig::Rigid::Identity(), !partial);
+  // The root bone's transform of a pose in a transforms.json: the posed bones then overlay that
+  // pose's scan (the whole hand moves between scans); else the neutral world frame.
+  rig::Rigid root = rig::Rigid::Identity();
+  if (!root_from.empty()) {
+    const std::string tpath = in.transforms.empty() ? (in.dir() / "reg" / "transforms.json").string() : in.transforms;
+    if (in.transforms.empty() && in.subject.empty())
+      throw CLI::ValidationError("--root-from", "needs --transforms FILE or --subject DIR");
+    const rig::PoseTransforms T = rig::load_transforms(tpath);
+    const std::string& rb = sk.bones[sk.root()].name;
+    const auto ip = T.poses.find(root_from);
+    if (ip == T.poses.end() || !ip->second.count(rb))
+      throw Error(tpath, "has no transform of the root bone " + rb + " in pose " + root_from);
+    root = ip->second.at(rb);
+  }
+  const auto T = rig::forward_kinematics(sk, rig, q, root, !partial);
   std::vector<std::unique_ptr<io::StagedFile>> files;
   int written = 0;
   for (std::size_t b = 0; b < sk.bones.size(); ++b) {
@@ -563,6 +577,11 @@ int main(int argc, char** argv) {
   pose->add_option("--set", sets, "NAME=DEGREES, on top of the CSV row (repeatable)");
   pose->add_flag("--strict", strict, "Angles outside the range of motion are an error (exit 2) instead of clamped");
   pose->add_flag("--partial", partial, "Without the residual functions (the partial model)");
+  std::string root_from;
+  pose->add_option("--root-from", root_from,
+                   "Place the root bone as in this pose of --transforms (default: the subject's reg/transforms.json), "
+                   "so the bones overlay that scan");
+  pose->add_option("--transforms", pose_in.transforms, "transforms.json for --root-from");
   pose->add_option("--out", pose_out, "Output folder for <bone>.obj")->required();
 
   std::string joint, sweep_out;
@@ -615,7 +634,7 @@ int main(int argc, char** argv) {
       fo.leave_one_out = !no_loo;
       return run_fit(tool, fit_in, fit_out, naive, truth, truth_transforms, fo);
     }
-    if (pose->parsed()) return run_pose(tool, pose_in, angles_path, pose_row, frame, sets, strict, partial, pose_out);
+    if (pose->parsed()) return run_pose(tool, pose_in, angles_path, pose_row, frame, sets, strict, partial, root_from, pose_out);
     return run_sweep(tool, sweep_in, joint, step, sweep_out);
   });
 }

@@ -106,6 +106,24 @@ for v0, v1 in zip(read("meshes/hinge.obj"), read("posed/hinge.obj")):
     want = [c[k] + rot(q, [v0[i] - c[i] for i in range(3)])[k] for k in range(3)]
     assert max(abs(a - b) for a, b in zip(want, v1)) < 1e-5, (want, v1)
 PY
+# --root-from: the root bone placed as in a pose of transforms.json (here the base moves).
+python3 - <<'PY'
+import json
+t = json.load(open("transforms.json"))
+t["poses"]["p05"]["base"] = {"rotation": [1, 0, 0, 0], "translation": [3, -2, 1]}
+json.dump(t, open("moved.json", "w"))
+PY
+expect 0 "3 bone meshes" -- "$R" pose --skeleton skeleton.json --rig rig/rig.json --meshes meshes \
+  --root-from p05 --transforms moved.json --out rooted
+CHECKS=$((CHECKS + 1))
+python3 - <<'PY' || fail "--root-from did not move the bones by the root's transform"
+read = lambda p: [list(map(float, l.split()[1:4])) for l in open(p) if l.startswith("v ")]
+for a, b in zip(read("meshes/base.obj"), read("rooted/base.obj")):
+    assert max(abs(x + d - y) for x, d, y in zip(a, (3, -2, 1), b)) < 1e-6, (a, b)
+PY
+expect 2 "no transform of the root bone" -- "$R" pose --skeleton skeleton.json --rig rig/rig.json --meshes meshes \
+  --root-from p99 --transforms moved.json --out rooted2
+absent rooted2/base.obj
 expect 2 "outside the rig's range" -- "$R" pose --skeleton skeleton.json --rig rig/rig.json --meshes meshes \
   --set h_flex=120 --strict --out strict
 absent strict/hinge.obj
