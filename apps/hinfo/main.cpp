@@ -15,6 +15,8 @@
 #include "hand/io/tet_io.h"
 #include "hand/io/volume_io.h"
 #include "hand/mesh/mesh_stats.h"
+#include "hand/rig/anim.h"
+#include "hand/rig/rig.h"
 #include "hand/rig/skeleton.h"
 #include "hand/tet/tet_stats.h"
 
@@ -153,6 +155,86 @@ json skeleton_info(const std::string& path, const json& doc) {
           {"dof_count", s.dof_count()}, {"tree", bones}};
 }
 
+// Largest size over a joint's sampled box (corners and edge midpoints) of a residual: the norm
+// of the translation (mm) and the angle of the rotation (degrees).
+void residual_sizes(const rig::RigJoint& jt, double& mm, double& deg) {
+  mm = deg = 0;
+  if (jt.dofs == 0 || jt.sampled_deg.rows() == 0) return;
+  const int n = 5;
+  for (int a = 0; a < n; ++a)
+    for (int b = 0; b < (jt.dofs == 2 ? n : 1); ++b) {
+      Eigen::VectorXd q(jt.dofs);
+      for (int d = 0; d < jt.dofs; ++d)
+        q[d] = jt.sampled_deg(d, 0) + (jt.sampled_deg(d, 1) - jt.sampled_deg(d, 0)) * (d == 0 ? a : b) / (n - 1);
+      Eigen::Vector3d x, e;
+      for (int k = 0; k < 3; ++k) {
+        x[k] = jt.residual_translation[k].value(q, jt.sampled_deg);
+        e[k] = jt.residual_rotation[k].value(q, jt.sampled_deg);
+      }
+      mm = std::max(mm, x.norm());
+      deg = std::max(deg, Eigen::AngleAxisd(rig::euler_xyz(e)).angle() * 180 / M_PI);
+    }
+}
+
+json rig_info(const std::string& path, const json& doc) {
+  const rig::Rig r = rig::rig_from_json(doc, path);
+  json joints = json::array();
+  for (const auto& jt : r.joints) {
+    json e = {{"name", jt.name}, {"parent", jt.parent}, {"child", jt.child}, {"dofs", jt.dofs}};
+    if (jt.dofs > 0) {
+      json axes = json::array(), ranges = json::array(), sampled = json::array();
+      for (int d = 0; d < jt.dofs; ++d) {
+        axes.push_back(vec(d == 0 ? jt.axis_a : jt.axis_b));
+        ranges.push_back({jt.range_deg(d, 0), jt.range_deg(d, 1)});
+        if (jt.sampled_deg.rows()) sampled.push_back({jt.sampled_deg(d, 0), jt.sampled_deg(d, 1)});
+      }
+      double mm = 0, deg = 0;
+      residual_sizes(jt, mm, deg);
+      e.update({{"dof_names", jt.dof_names}, {"axes", axes}, {"center_mm", vec(jt.center)}, {"range_deg", ranges},
+                {"sampled_range_deg", sampled}, {"residual_max_mm", mm}, {"residual_max_deg", deg}});
+    }
+    joints.push_back(e);
+  }
+  return {{"type", "rig"}, {"model", r.model}, {"joint_count", r.joints.size()}, {"joints", joints}};
+}
+
+json transforms_info(const std::string& path) {
+  const rig::PoseTransforms t = rig::load_transforms(path);
+  json poses = json::array();
+  for (const auto& [pose, bones] : t.poses) {
+    double largest = 0;
+    std::string which;
+    for (const auto& [bone, T] : bones) {
+      const double a = Eigen::AngleAxisd(T.linear()).angle() * 180 / M_PI;
+      if (a > largest) largest = a, which = bone;
+    }
+    int failed = 0;
+    const auto f = t.figures.find(pose);
+    if (f != t.figures.end())
+      for (const auto& [bone, fig] : f->second) failed += fig.is_object() && fig.value("failed", false);
+    poses.push_back({{"pose", pose}, {"bones", bones.size()}, {"largest_rotation_deg", largest},
+                     {"largest_rotation_bone", which}, {"failed", failed}});
+  }
+  return {{"type", "transforms"}, {"pose_count", t.poses.size()}, {"poses", poses}};
+}
+
+json animation_info(const std::string& path, const rig::Skeleton& sk) {
+  const rig::Animation a = rig::read_animation(path, sk);
+  json dofs = json::array();
+  for (const auto& name : sk.dof_names()) {
+    double lo = 0, hi = 0;
+    for (std::size_t f = 0; f < a.frames.size(); ++f) {
+      const double v = a.frames[f].at(name);
+      lo = f ? std::min(lo, v) : v;
+      hi = f ? std::max(hi, v) : v;
+    }
+    if (lo != 0 || hi != 0) dofs.push_back({{"name", name}, {"min_deg", lo}, {"max_deg", hi}});
+  }
+  json j = {{"type", "animation"}, {"frames", a.frames.size()}, {"labels", !a.labels.empty()}, {"moving_dofs", dofs}};
+  if (!a.times.empty()) j["time_s"] = {a.times.front(), a.times.back()};
+  return j;
+}
+
 std::string fmt3(const json& v, const char* unit = "") {
   char buf[128];
   std::snprintf(buf, sizeof buf, "%.4g x %.4g x %.4g%s", v[0].get<double>(), v[1].get<double>(),
@@ -234,6 +316,33 @@ void print_text(const std::string& path, const json& j) {
     for (const auto& m : j["materials"])
       line("material", m["name"].get<std::string>() + ": E " + num(m["E_pa"]) + " Pa, nu " +
                            num(m["poisson"]) + ", density " + num(m["density"]) + " kg/m3");
+  } else if (type == "rig") {
+    line("model", j["model"].get<std::string>());
+    line("joints", std::to_string(j["joint_count"].get<int>()));
+    for (const auto& jt : j["joints"]) {
+      std::string text = jt["parent"].get<std::string>() + " -> " + jt["child"].get<std::string>() + ", " +
+                         std::to_string(jt["dofs"].get<int>()) + " DOF";
+      if (jt["dofs"].get<int>() > 0) {
+        text += ", centre (" + fmt3(jt["center_mm"]) + ") mm";
+        for (std::size_t d = 0; d < jt["dof_names"].size(); ++d)
+          text += "; " + jt["dof_names"][d].get<std::string>() + " axis (" + fmt3(jt["axes"][d]) + ") range [" +
+                  num(jt["range_deg"][d][0]) + ", " + num(jt["range_deg"][d][1]) + "]";
+        text += "; residual up to " + num(jt["residual_max_mm"]) + " mm, " + num(jt["residual_max_deg"]) + " deg";
+      }
+      line(jt["name"].get<std::string>().c_str(), text);
+    }
+  } else if (type == "transforms") {
+    line("poses", std::to_string(j["pose_count"].get<int>()));
+    for (const auto& p : j["poses"])
+      line(p["pose"].get<std::string>().c_str(),
+           std::to_string(p["bones"].get<int>()) + " bones, largest rotation " + num(p["largest_rotation_deg"]) +
+               " deg (" + p["largest_rotation_bone"].get<std::string>() + ")" +
+               (p["failed"].get<int>() ? ", " + std::to_string(p["failed"].get<int>()) + " flagged failed" : ""));
+  } else if (type == "animation") {
+    line("frames", std::to_string(j["frames"].get<int>()) +
+                       (j.contains("time_s") ? ", " + num(j["time_s"][0]) + " to " + num(j["time_s"][1]) + " s" : ""));
+    for (const auto& d : j["moving_dofs"])
+      line(d["name"].get<std::string>().c_str(), "[" + num(d["min_deg"]) + ", " + num(d["max_deg"]) + "] deg");
   } else if (type == "skeleton") {
     line("name", j["name"].get<std::string>());
     line("bones / joints", std::to_string(j["bone_count"].get<int>()) + " / " +
@@ -258,7 +367,7 @@ void print_text(const std::string& path, const json& j) {
 
 int main(int argc, char** argv) {
   cli::Tool tool("hinfo", "Print what is in mrihand files: volumes, label maps, meshes, tet "
-                          "meshes, skeletons");
+                          "meshes, skeletons, rigs, transforms, animations");
   std::vector<std::string> files;
   bool as_json = false, no_intersections = false;
   std::string skeleton_path;
@@ -292,9 +401,18 @@ int main(int argc, char** argv) {
           j = tet_info(path);
         else if (ext == ".json") {
           json doc = io::read_json(path);
-          if (!doc.is_object() || !doc.contains("bones"))
-            throw Error(path, "a JSON file hinfo does not know (expected a skeleton with 'bones')");
-          j = skeleton_info(path, doc);
+          if (doc.is_object() && doc.value("format", "") == "mrihand-rig")
+            j = rig_info(path, doc);
+          else if (doc.is_object() && doc.contains("poses"))
+            j = transforms_info(path);
+          else if (doc.is_object() && doc.contains("bones"))
+            j = skeleton_info(path, doc);
+          else
+            throw Error(path, "a JSON file hinfo does not know (expected a skeleton with 'bones', a rig with "
+                              "\"format\": \"mrihand-rig\" or transforms with 'poses')");
+        } else if (ext == ".csv") {
+          if (!have_names) throw Error(path, "an animation CSV needs a skeleton (--skeleton)");
+          j = animation_info(path, names);
         } else {
           throw Error(path, "unknown file type '" + ext + "'");
         }

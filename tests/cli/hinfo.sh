@@ -60,5 +60,25 @@ for f in missing.nii empty.nii truncated.nii badmagic.nii truncated.stl badmagic
   absent "out-$f.json"
 done
 expect 2 "cycle" -- "$H" cycle.json
+
+# Rig, transforms and animation files of the later stages.
+python3 - <<'PY'
+import json
+json.dump({"format": "mrihand-rig", "version": 1, "model": "full", "joints": [
+  {"name": "pip2", "parent": "prox2", "child": "mid2", "dofs": 1, "dof_names": ["pip2_flex"],
+   "axes": [[1, 0, 0]], "center": [1, 2, 3], "range_deg": [[-5, 110]], "sampled_range_deg": [[0, 90]],
+   "residual": {"translation_mm": [[0, 0.004, 0], [0, 0, 0], [0, 0, 0]], "rotation_euler_deg": [[], [], []]}}]},
+  open("rig.json", "w"))
+json.dump({"poses": {"p00": {"mc2": {"rotation": [1, 0, 0, 0], "translation": [0, 0, 0]}},
+                     "p01": {"mc2": {"rotation": [0.9659258, 0.2588190, 0, 0], "translation": [0, 0, 0], "failed": True}}}},
+          open("transforms.json", "w"))
+open("anim.csv", "w").write("time,pip2_flex,mp2_abd\n0,0,0\n0.04,10,-5\n0.08,20,5\n")
+open("bad.csv", "w").write("time,nosuchdof\n0,1\n")
+PY
+expect 0 "residual up to 0.36 mm" -- "$H" rig.json
+expect 0 "largest rotation 30 deg (mc2), 1 flagged failed" -- "$H" transforms.json
+expect 0 "3, 0 to 0.08 s" -- "$H" anim.csv
+expect 0 "[-5, 5] deg" -- "$H" anim.csv
+expect 2 "nosuchdof" -- "$H" bad.csv
 expect 2 "nan.obj" -- "$H" nan.obj tet.obj   # the good file is still described
 finish
