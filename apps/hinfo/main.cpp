@@ -155,27 +155,6 @@ json skeleton_info(const std::string& path, const json& doc) {
           {"dof_count", s.dof_count()}, {"tree", bones}};
 }
 
-// Largest size over a joint's sampled box (corners and edge midpoints) of a residual: the norm
-// of the translation (mm) and the angle of the rotation (degrees).
-void residual_sizes(const rig::RigJoint& jt, double& mm, double& deg) {
-  mm = deg = 0;
-  if (jt.dofs == 0 || jt.sampled_deg.rows() == 0) return;
-  const int n = 5;
-  for (int a = 0; a < n; ++a)
-    for (int b = 0; b < (jt.dofs == 2 ? n : 1); ++b) {
-      Eigen::VectorXd q(jt.dofs);
-      for (int d = 0; d < jt.dofs; ++d)
-        q[d] = jt.sampled_deg(d, 0) + (jt.sampled_deg(d, 1) - jt.sampled_deg(d, 0)) * (d == 0 ? a : b) / (n - 1);
-      Eigen::Vector3d x, e;
-      for (int k = 0; k < 3; ++k) {
-        x[k] = jt.residual_translation[k].value(q, jt.sampled_deg);
-        e[k] = jt.residual_rotation[k].value(q, jt.sampled_deg);
-      }
-      mm = std::max(mm, x.norm());
-      deg = std::max(deg, Eigen::AngleAxisd(rig::euler_xyz(e)).angle() * 180 / M_PI);
-    }
-}
-
 json rig_info(const std::string& path, const json& doc) {
   const rig::Rig r = rig::rig_from_json(doc, path);
   json joints = json::array();
@@ -188,10 +167,11 @@ json rig_info(const std::string& path, const json& doc) {
         ranges.push_back({jt.range_deg(d, 0), jt.range_deg(d, 1)});
         if (jt.sampled_deg.rows()) sampled.push_back({jt.sampled_deg(d, 0), jt.sampled_deg(d, 1)});
       }
-      double mm = 0, deg = 0;
-      residual_sizes(jt, mm, deg);
+      // Over the sampled range, where the residuals were measured.
+      const rig::ResidualExtent x =
+          jt.sampled_deg.rows() ? rig::residual_extent(jt, jt.sampled_deg, 5) : rig::ResidualExtent{};
       e.update({{"dof_names", jt.dof_names}, {"axes", axes}, {"center_mm", vec(jt.center)}, {"range_deg", ranges},
-                {"sampled_range_deg", sampled}, {"residual_max_mm", mm}, {"residual_max_deg", deg}});
+                {"sampled_range_deg", sampled}, {"residual_max_mm", x.mm}, {"residual_max_deg", x.deg}});
     }
     joints.push_back(e);
   }

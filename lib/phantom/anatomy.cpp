@@ -425,18 +425,9 @@ rig::Rig build_truth_rig(const Anatomy& A, unsigned seed) {
           comp[k].c[qi] = quad[k] / (Q[d] * Q[d]);
         }
       }
-      double largest = 0;
-      const int n = 21;
-      for (int a = 0; a < n; ++a)
-        for (int b = 0; b < (r.dofs == 2 ? n : 1); ++b) {
-          Eigen::VectorXd q(r.dofs);
-          for (int d = 0; d < r.dofs; ++d)
-            q[d] = r.range_deg(d, 0) + (r.range_deg(d, 1) - r.range_deg(d, 0)) * (d == 0 ? a : b) / (n - 1);
-          Eigen::Vector3d x(comp[0].value(q, r.sampled_deg), comp[1].value(q, r.sampled_deg),
-                            comp[2].value(q, r.sampled_deg));
-          largest = std::max(largest, rotation ? Eigen::AngleAxisd(rig::euler_xyz(x)).angle() * 180 / kPi
-                                               : x.norm());
-        }
+      // Translation is filled first, while the rotation residual is still zero.
+      const rig::ResidualExtent e = rig::residual_extent(r, r.range_deg);
+      const double largest = rotation ? e.deg : e.mm;
       double target = std::uniform_real_distribution<double>(amp_lo, amp_hi)(rng);
       for (int k = 0; k < 3; ++k) comp[k].c *= target / largest;
     };

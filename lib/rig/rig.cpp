@@ -111,6 +111,25 @@ Rigid RigJoint::motion(const Eigen::VectorXd& q, bool with_residuals) const {
   return M;
 }
 
+ResidualExtent residual_extent(const RigJoint& j, const Eigen::MatrixX2d& box, int samples) {
+  ResidualExtent e;
+  if (j.dofs == 0 || box.rows() != j.dofs || samples < 2) return e;
+  for (int a = 0; a < samples; ++a)
+    for (int b = 0; b < (j.dofs == 2 ? samples : 1); ++b) {
+      Eigen::VectorXd q(j.dofs);
+      for (int d = 0; d < j.dofs; ++d)
+        q[d] = box(d, 0) + (box(d, 1) - box(d, 0)) * (d == 0 ? a : b) / (samples - 1);
+      Eigen::Vector3d x, r;
+      for (int k = 0; k < 3; ++k) {
+        x[k] = j.residual_translation[k].value(q, j.sampled_deg);
+        r[k] = j.residual_rotation[k].value(q, j.sampled_deg);
+      }
+      e.mm = std::max(e.mm, x.norm());
+      e.deg = std::max(e.deg, Eigen::AngleAxisd(euler_xyz(r)).angle() * kRadToDeg);
+    }
+  return e;
+}
+
 RigJoint rig_joint_of(const Skeleton& sk, const Joint& j) {
   RigJoint r;
   r.name = j.name;

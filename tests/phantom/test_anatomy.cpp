@@ -49,24 +49,11 @@ TEST(PhantomRig, ResidualsAxesAndCentresAsSpecified) {
     Eigen::Vector3d local = parent.to_world.inverse() * j.center;
     EXPECT_LT(parent.outer(local), -1.0) << j.name;
     // Residuals over the range: 0.2-0.5 mm and 1-2 degrees at their largest.
-    double max_t = 0, max_r = 0;
-    const int n = 21;
-    for (int a = 0; a < n; ++a)
-      for (int b = 0; b < (j.dofs == 2 ? n : 1); ++b) {
-        Eigen::VectorXd q(j.dofs);
-        q[0] = j.range_deg(0, 0) + (j.range_deg(0, 1) - j.range_deg(0, 0)) * a / (n - 1);
-        if (j.dofs == 2) q[1] = j.range_deg(1, 0) + (j.range_deg(1, 1) - j.range_deg(1, 0)) * b / (n - 1);
-        Eigen::Vector3d t, r;
-        for (int k = 0; k < 3; ++k) {
-          t[k] = j.residual_translation[k].value(q, j.sampled_deg);
-          r[k] = j.residual_rotation[k].value(q, j.sampled_deg);
-        }
-        max_t = std::max(max_t, t.norm());
-        max_r = std::max(max_r, Eigen::AngleAxisd(rig::euler_xyz(r)).angle() * 180 / M_PI);
-        if (q.cwiseAbs().maxCoeff() == 0) {
-          EXPECT_LT(t.norm() + r.norm(), 1e-12);
-        }
-      }
+    const rig::ResidualExtent x = rig::residual_extent(j, j.range_deg);
+    const double max_t = x.mm, max_r = x.deg;
+    // ... and zero at the neutral pose.
+    const rig::ResidualExtent at_zero = rig::residual_extent(j, Eigen::MatrixX2d::Zero(j.dofs, 2), 2);
+    EXPECT_LT(at_zero.mm + at_zero.deg, 1e-12) << j.name;
     EXPECT_GE(max_t, 0.2) << j.name;
     EXPECT_LE(max_t, 0.5) << j.name;
     EXPECT_GE(max_r, 1.0) << j.name;

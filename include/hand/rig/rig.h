@@ -63,6 +63,14 @@ struct RigJoint {
   Eigen::Matrix3d rotation(const Eigen::VectorXd& q) const;
 };
 
+/// The largest residual of a joint over a box of angles (#dofs by 2; a grid of `samples`
+/// values per DOF, ends included): the norm of the translation (mm) and the angle of the
+/// rotation (degrees). Zero for 0 DOF.
+struct ResidualExtent {
+  double mm = 0, deg = 0;
+};
+ResidualExtent residual_extent(const RigJoint& joint, const Eigen::MatrixX2d& box, int samples = 21);
+
 /// A RigJoint with a skeleton joint's name, bones, DOF names and ranges (range_deg; no
 /// sampled range), and identity geometry: the starting point of every rig built in code.
 RigJoint rig_joint_of(const Skeleton& skeleton, const Joint& joint);
