@@ -29,6 +29,35 @@ double edge_weight(const WalkerProblem& P, std::size_t v, std::size_t u, double 
   return std::max(kMinWeight, std::exp(-P.beta * g * g)) * inv_h2;
 }
 
+constexpr std::size_t kNoVoxel = static_cast<std::size_t>(-1);
+
+// Visits every free voxel (its row in the system) and its six neighbour slots, in raster
+// order: edge(row, slot, u, w) with u the neighbour and w the edge weight, or u = kNoVoxel and
+// w = 0 when the slot lies beyond the box or outside the domain (no edge: Neumann boundary).
+template <class Edge>
+void for_each_edge(const WalkerProblem& P, const std::vector<int>& unknown, const double inv_h2[3], Edge&& edge) {
+  const int nx = P.dims.x(), ny = P.dims.y(), nz = P.dims.z();
+  const std::ptrdiff_t stride[3] = {1, nx, static_cast<std::ptrdiff_t>(nx) * ny};
+  for (int k = 0; k < nz; ++k)
+    for (int j = 0; j < ny; ++j)
+      for (int i = 0; i < nx; ++i) {
+        const std::size_t v = static_cast<std::size_t>(i) + nx * (static_cast<std::size_t>(j) + static_cast<std::size_t>(ny) * k);
+        const int row = unknown[v];
+        if (row < 0) continue;
+        const int c[3] = {i, j, k}, lim[3] = {nx, ny, nz};
+        int slot = 0;
+        for (int a = 0; a < 3; ++a)
+          for (int d : {-1, 1}) {
+            const bool inside = c[a] + d >= 0 && c[a] + d < lim[a];
+            const std::size_t u = inside ? v + d * stride[a] : kNoVoxel;
+            if (u == kNoVoxel || P.seeds[u] < 0)
+              edge(row, slot++, kNoVoxel, 0.0);
+            else
+              edge(row, slot++, u, edge_weight(P, v, u, inv_h2[a]));
+          }
+      }
+}
+
 // The system L_U x = b in ELLPACK form over the free voxels only (numbered in raster order, so
 // neighbours stay close in memory): per free voxel its 6 neighbours' free indices (a neighbour
 // that is seeded, outside the domain or beyond the box points at a slot past the end that
@@ -42,61 +71,31 @@ class StencilSystem {
   StencilSystem(const WalkerProblem& P, const std::vector<int>& unknown, int nu, const double inv_h2[3])
       : nu_(nu), nb_(static_cast<std::size_t>(nu) * 6), w_(static_cast<std::size_t>(nu) * 6, T(0)),
         diag_inv_(static_cast<std::size_t>(nu) + 1, T(0)) {
-    const int nx = P.dims.x(), ny = P.dims.y(), nz = P.dims.z();
-    const std::ptrdiff_t stride[3] = {1, nx, static_cast<std::ptrdiff_t>(nx) * ny};
-    for (int k = 0; k < nz; ++k)
-      for (int j = 0; j < ny; ++j)
-        for (int i = 0; i < nx; ++i) {
-          const std::size_t v = static_cast<std::size_t>(i) + nx * (static_cast<std::size_t>(j) + static_cast<std::size_t>(ny) * k);
-          const int row = unknown[v];
-          if (row < 0) continue;
-          const int c[3] = {i, j, k}, lim[3] = {nx, ny, nz};
-          double diag = 0;
-          int e = 0;
-          for (int a = 0; a < 3; ++a)
-            for (int d : {-1, 1}) {
-              const std::size_t q = static_cast<std::size_t>(row) * 6 + e++;
-              nb_[q] = nu;
-              if (c[a] + d < 0 || c[a] + d >= lim[a]) continue;
-              const std::size_t u = v + d * stride[a];
-              if (P.seeds[u] < 0) continue;  // outside the domain: no edge (Neumann boundary)
-              const double w = edge_weight(P, v, u, inv_h2[a]);
-              diag += w;
-              if (unknown[u] >= 0) {
-                nb_[q] = unknown[u];
-                w_[q] = static_cast<T>(w);
-              }
-            }
-          diag_inv_[row] = static_cast<T>(1 / diag);
-          diag_[row] = static_cast<T>(diag);
-        }
+    std::vector<double> diag(static_cast<std::size_t>(nu), 0.0);
+    const int systems = P.classes - 1;
+    std::vector<double> seeded(static_cast<std::size_t>(nu) * systems, 0.0);
+    for_each_edge(P, unknown, inv_h2, [&](int row, int slot, std::size_t u, double w) {
+      const std::size_t q = static_cast<std::size_t>(row) * 6 + slot;
+      diag[row] += w;
+      const bool free = u != kNoVoxel && unknown[u] >= 0;
+      nb_[q] = free ? unknown[u] : nu;
+      w_[q] = free ? static_cast<T>(w) : T(0);
+      if (u != kNoVoxel && !free && P.seeds[u] - 1 < systems) seeded[static_cast<std::size_t>(row) * systems + P.seeds[u] - 1] += w;
+    });
+    for (int i = 0; i < nu; ++i) {
+      diag_inv_[i] = static_cast<T>(1 / diag[i]);
+      diag_[i] = static_cast<T>(diag[i]);
+    }
+    rhs_.assign(systems, padded());
+    for (int i = 0; i < nu; ++i)
+      for (int c = 0; c < systems; ++c) rhs_[c][i] = static_cast<T>(seeded[static_cast<std::size_t>(i) * systems + c]);
   }
 
   std::vector<T> padded() const { return std::vector<T>(static_cast<std::size_t>(nu_) + 1, T(0)); }
   const std::vector<T>& diag_inv() const { return diag_inv_; }
 
-  // b_i = sum of the weights from free voxel i to seeds of class c (1-based).
-  void rhs(const WalkerProblem& P, const std::vector<int>& unknown, const double inv_h2[3], int c,
-           std::vector<T>& b) const {
-    b = padded();
-    const int nx = P.dims.x(), ny = P.dims.y(), nz = P.dims.z();
-    const std::ptrdiff_t stride[3] = {1, nx, static_cast<std::ptrdiff_t>(nx) * ny};
-    for (int k = 0; k < nz; ++k)
-      for (int j = 0; j < ny; ++j)
-        for (int i = 0; i < nx; ++i) {
-          const std::size_t v = static_cast<std::size_t>(i) + nx * (static_cast<std::size_t>(j) + static_cast<std::size_t>(ny) * k);
-          if (unknown[v] < 0) continue;
-          const int cc[3] = {i, j, k}, lim[3] = {nx, ny, nz};
-          double sum = 0;
-          for (int a = 0; a < 3; ++a)
-            for (int d : {-1, 1}) {
-              if (cc[a] + d < 0 || cc[a] + d >= lim[a]) continue;
-              const std::size_t u = v + d * stride[a];
-              if (P.seeds[u] == c) sum += edge_weight(P, v, u, inv_h2[a]);
-            }
-          b[unknown[v]] = static_cast<T>(sum);
-        }
-  }
+  // b_i = sum of the weights from free voxel i to seeds of class c + 1 (c < classes - 1).
+  const std::vector<T>& rhs(int c) const { return rhs_[c]; }
 
   // y = L_U x (x[nu] must be 0).
   void apply(const std::vector<T>& x, std::vector<T>& y) const {
@@ -113,6 +112,7 @@ class StencilSystem {
   int nu_;
   std::vector<int> nb_;
   std::vector<T> w_, diag_inv_;
+  std::vector<std::vector<T>> rhs_;
   std::vector<T> diag_ = std::vector<T>(static_cast<std::size_t>(nu_) + 1, T(0));
 };
 
@@ -176,9 +176,9 @@ void solve_stencil(const WalkerProblem& P, const WalkerOptions& o, const std::ve
   const int K = P.classes;
   const StencilSystem<T> L(P, unknown, nu, inv_h2);
   const std::size_t n = unknown.size();
-  std::vector<T> b, x;
+  std::vector<T> x;
   for (int s = 0; s < systems; ++s) {
-    L.rhs(P, unknown, inv_h2, s + 1, b);
+    const std::vector<T>& b = L.rhs(s);
     x = L.padded();
     for (std::size_t v = 0; v < n; ++v)
       if (unknown[v] >= 0) x[unknown[v]] = o.initial.empty() ? T(1) / T(K) : static_cast<T>(o.initial[v * K + s]);
@@ -283,31 +283,18 @@ WalkerResult solve_random_walker(const WalkerProblem& P, const WalkerOptions& o)
     std::vector<Eigen::Triplet<double>> trip;
     trip.reserve(static_cast<std::size_t>(nu) * 7);
     Eigen::MatrixXd B = Eigen::MatrixXd::Zero(nu, systems);
-    const std::ptrdiff_t stride[3] = {1, nx, static_cast<std::ptrdiff_t>(nx) * ny};
-    for (int k = 0; k < nz; ++k)
-      for (int j = 0; j < ny; ++j)
-        for (int i = 0; i < nx; ++i) {
-          const std::size_t v = static_cast<std::size_t>(i) + nx * (static_cast<std::size_t>(j) + static_cast<std::size_t>(ny) * k);
-          const int row = unknown[v];
-          if (row < 0) continue;
-          double diag = 0;
-          const int c[3] = {i, j, k}, lim[3] = {nx, ny, nz};
-          for (int a = 0; a < 3; ++a)
-            for (int d : {-1, 1}) {
-              if (c[a] + d < 0 || c[a] + d >= lim[a]) continue;
-              const std::size_t u = v + d * stride[a];
-              if (P.seeds[u] < 0) continue;  // outside the domain: no edge (Neumann boundary)
-              const double w = edge_weight(P, v, u, inv_h2[a]);
-              diag += w;
-              if (unknown[u] >= 0) {
-                trip.emplace_back(row, unknown[u], -w);
-              } else {
-                int s = P.seeds[u] - 1;
-                if (s < systems) B(row, s) += w;
-              }
-            }
-          trip.emplace_back(row, row, diag);
-        }
+    std::vector<double> diag(static_cast<std::size_t>(nu), 0.0);
+    for_each_edge(P, unknown, inv_h2, [&](int row, int, std::size_t u, double w) {
+      if (u == kNoVoxel) return;
+      diag[row] += w;
+      if (unknown[u] >= 0) {
+        trip.emplace_back(row, unknown[u], -w);
+      } else {
+        const int s = P.seeds[u] - 1;
+        if (s < systems) B(row, s) += w;
+      }
+    });
+    for (int i = 0; i < nu; ++i) trip.emplace_back(i, i, diag[i]);
     Eigen::SparseMatrix<double> L(nu, nu);
     L.setFromTriplets(trip.begin(), trip.end());
     trip.clear();
