@@ -7,6 +7,7 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -81,20 +82,17 @@ double solve_axes(const std::vector<Eigen::Quaterniond>& p, int dofs, int neutra
   Eigen::Vector4d frame = frame_of(start.a, start.b);
   const Eigen::Matrix3d F = frame_matrix(frame);
   const Eigen::Vector3d fa = F.col(0), fb = F.col(1);
-  Eigen::MatrixXd ang(n, dofs);  // radians
+  // Starting angles (radians), one block per pose that Ceres keeps a pointer to: exact for a
+  // fixed axis in 1 DOF, the rotation vector's components along a and b in 2 DOF.
+  std::vector<std::array<double, 2>> q(n);
   for (int i = 0; i < n; ++i) {
-    const Eigen::Vector3d v = rotation_vector(p[i]);
     if (dofs == 1) {
-      ang(i, 0) = 2 * std::atan2(a.dot(p[i].vec()), p[i].w());  // exact for a fixed axis
+      q[i][0] = 2 * std::atan2(a.dot(p[i].vec()), p[i].w());
     } else {
-      ang(i, 0) = v.dot(fa);
-      ang(i, 1) = v.dot(fb);
+      const Eigen::Vector3d v = rotation_vector(p[i]);
+      q[i] = {v.dot(fa), v.dot(fb)};
     }
   }
-  // Ceres keeps pointers into `ang` rows: store row-major copies.
-  std::vector<std::array<double, 2>> q(n);
-  for (int i = 0; i < n; ++i)
-    for (int d = 0; d < dofs; ++d) q[i][d] = ang(i, d);
   for (int i = 0; i < n; ++i) {
     if (dofs == 1) {
       problem.AddResidualBlock(
@@ -341,16 +339,13 @@ JointErrors mean_errors(const std::vector<JointErrors>& all) {
 // the others, at the angles joint_angles finds for it.
 JointErrors leave_one_out(const Skeleton& sk, const Joint& j, const JointSamples& s,
                           const BoneGeometry& g, const FitOptions& o) {
-  JointErrors sum;
   const int dofs = static_cast<int>(j.dofs.size());
-  if (static_cast<int>(s.poses.size()) - 1 < minimum_poses(dofs)) return sum;
-  std::vector<JointErrors> each;
-  FitOptions inner = o;
-  inner.leave_one_out = false;
+  if (static_cast<int>(s.poses.size()) - 1 < minimum_poses(dofs)) return {};
+  std::vector<JointErrors> each;  // one pose each, so their mean is the mean over poses
   for (std::size_t k = 0; k < s.poses.size(); ++k) {
     if (static_cast<int>(k) == s.neutral) continue;
     const JointSamples rest = without(s, k);
-    const RigJoint r = fit_joint(sk, j, rest, g, inner, nullptr);
+    const RigJoint r = fit_joint(sk, j, rest, g, o, nullptr);
     JointSamples one;
     one.poses = {s.poses[k]};
     one.motions = {s.motions[k]};
@@ -358,10 +353,7 @@ JointErrors leave_one_out(const Skeleton& sk, const Joint& j, const JointSamples
     q.row(0) = joint_angles(r, s.motions[k].linear()).transpose();
     each.push_back(joint_errors(r, one, q));
   }
-  JointErrors m = mean_errors(each);
-  m.poses = static_cast<int>(each.size());
-  // Means over poses, not over per-pose means of one: the same thing here.
-  return m;
+  return mean_errors(each);
 }
 
 void record_angles(const JointFitReport& rep, const RigJoint& r, FitSummary& summary) {

@@ -36,17 +36,11 @@ constexpr double kDeg = 180 / 3.14159265358979323846;
 
 // $HAND_BENCH_REG_SUBJECT: an existing 12-pose phantom subject to use instead.
 std::string subject() {
-  if (const char* given = std::getenv("HAND_BENCH_REG_SUBJECT")) return given;
   phantom::PhantomOptions o;
   o.voxel_mm = 1.0;
   o.skin_facet_mm = 2.0;
   o.truth_skin_facet_mm = 3.0;
-  const fs::path dir = fs::temp_directory_path() / "hand-bench-subject1-p12-skin2-tskin3";
-  if (!fs::exists(dir / "skeleton.json")) {
-    std::fprintf(stderr, "making the 1 mm 12-pose phantom in %s (once)\n", dir.c_str());
-    phantom::make_phantom(dir.string(), rig::default_skeleton(), o, /*replace=*/true);
-  }
-  return dir.string();
+  return bench::cached_phantom("HAND_BENCH_REG_SUBJECT", o, "hand-bench-subject1-p12-skin2-tskin3");
 }
 
 struct Data {

@@ -35,20 +35,12 @@ namespace {
 // The subject every case reads: made once, kept under /tmp, keyed by the options that shape it;
 // or $HAND_BENCH_SEG_SUBJECT, a subject made with the same options (ctest's fixture.phantom05).
 std::string subject() {
-  if (const char* given = std::getenv("HAND_BENCH_SEG_SUBJECT")) return given;
   phantom::PhantomOptions o;
   o.voxel_mm = 0.5;
   o.poses = 2;
   o.skin_facet_mm = 1.5;
   o.truth_skin_facet_mm = 3.0;
-  const fs::path dir = fs::temp_directory_path() / "hand-bench-subject05-v0.5-p2-skin1.5-tskin3";
-  // make_phantom moves its staging folder into place only on success: a folder with
-  // skeleton.json is complete.
-  if (!fs::exists(dir / "skeleton.json")) {
-    std::fprintf(stderr, "making the 0.5 mm phantom in %s (once)\n", dir.c_str());
-    phantom::make_phantom(dir.string(), rig::default_skeleton(), o, /*replace=*/true);
-  }
-  return dir.string();
+  return bench::cached_phantom("HAND_BENCH_SEG_SUBJECT", o, "hand-bench-subject05-v0.5-p2-skin1.5-tskin3");
 }
 
 struct Pose {

@@ -160,7 +160,7 @@ TEST(HrigFit, FullModelBeatsPartialOnTruthTransforms) {
   EXPECT_LT(rot, 4 * 0.3);
   EXPECT_LT(trans, 1.0);
   // An unseen pose is predicted better with the residual functions than without (measured
-  // 0.077° / 0.011 mm against 0.117° / 0.069 mm): the ridge of fit_residuals keeps the
+  // 0.058° / 0.007 mm against 0.087° / 0.069 mm): the ridge of fit_residuals keeps the
   // quadratics from extrapolating wildly.
   EXPECT_LT(s.loo_average.fm_rot_deg, s.loo_average.pm_rot_deg);
   EXPECT_LT(s.loo_average.fm_trans_mm, 0.5 * s.loo_average.pm_trans_mm);
