@@ -65,7 +65,7 @@ add_test(NAME fixture.phantom05
 set_tests_properties(fixture.phantom05 PROPERTIES FIXTURES_SETUP "phantom;phantom05" TIMEOUT 1200
   ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share")
 # Command-line tests that read the phantom fixture subject.
-set_tests_properties(cli.hrig_motion PROPERTIES FIXTURES_REQUIRED phantom
+set_tests_properties(cli.hrig_motion cli.hreg_subject PROPERTIES FIXTURES_REQUIRED phantom
   ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share;HAND_FIXTURE_SUBJECT=${HAND_FIXTURE_SUBJECT}")
 file(GLOB phantom_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/phantom/*.cpp)
 add_executable(hand_phantom_tests ${phantom_srcs})

@@ -17,6 +17,7 @@
 #include "hand/core/log.h"
 #include "hand/core/progress.h"
 #include "hand/io/mesh_io.h"
+#include "hand/io/volume_io.h"
 #include "hand/mesh/smooth.h"
 #include "hand/reg/register_pose.h"
 #include "hand/rig/rig.h"
@@ -37,6 +38,19 @@ json figures(const reg::RegisterSummary& s, bool failed) {
   return {{"rms_mm", s.icp.rms_mm},          {"inlier_fraction", s.icp.inlier_fraction},
           {"iterations", s.icp.iterations},  {"status", reg::status_name(s.icp.status)},
           {"hypothesis", s.hypothesis},      {"failed", failed}};
+}
+
+json figures(const reg::BoneRegistration& r, bool failed) {
+  json j = figures(r.summary, failed);
+  if (r.image_tried) {
+    const reg::ImageRefineSummary& m = r.image;
+    j["image"] = {{"accepted", m.accepted},         {"residual_initial", m.residual_initial},
+                  {"residual_final", m.residual_final}, {"change_deg", m.change_deg},
+                  {"change_mm", m.change_mm},       {"iterations", m.iterations},
+                  {"samples", m.samples}};
+    if (!m.message.empty()) j["image"]["message"] = m.message;
+  }
+  return j;
 }
 
 // Reads DIR/<bone>.obj for every bone; a missing file leaves an empty mesh.
@@ -61,7 +75,8 @@ int main(int argc, char** argv) {
   reg::RegisterOptions o;
   double max_rms = 0.5;
   int smooth = 0;
-  bool allow_failures = false, initial_only = false;
+  bool allow_failures = false, initial_only = false, no_image = false;
+  reg::ImageRefineOptions image;
   auto& app = tool.app();
   app.add_option("--subject", subject,
                  "Subject folder: bones/p00/{cancellous,full}/ and bones/pNN/cancellous/ -> reg/");
@@ -87,6 +102,12 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
   app.add_flag("--allow-failures", allow_failures, "Write everything and exit 0 despite failures");
+  app.add_flag("--no-image", no_image,
+               "Subject mode: surface ICP only, no refinement on the scans (mri/pNN.nii.gz with "
+               "seg/p00-cancellous.nii.gz)");
+  app.add_option("--image-sigma", image.sigma_mm,
+                 "Gaussian blur of the scans before the refinement, mm (< 0: one voxel)")
+      ->capture_default_str();
   app.add_option("--smooth", smooth, "Laplacian smoothing levels of the full meshes written")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
@@ -164,6 +185,25 @@ int main(int argc, char** argv) {
     std::vector<std::vector<TriMesh>> posed;
     for (const auto& p : poses) posed.push_back(read_bones(sk, bones_dir / p / "cancellous", missing));
     for (const auto& m : missing) log::warn("hreg: no " + m + "; that bone is skipped there");
+
+    // Image refinement needs the neutral scan, its cancellous labels and each pose's scan.
+    std::vector<reg::ImageTemplate> templates;
+    const fs::path neutral_mri = dir / "mri" / "p00.nii.gz", neutral_seg = dir / "seg" / "p00-cancellous.nii.gz";
+    if (!no_image) {
+      if (!fs::exists(neutral_mri) || !fs::exists(neutral_seg)) {
+        log::warn("hreg: no " + (fs::exists(neutral_mri) ? neutral_seg : neutral_mri).string() +
+                  ": surface ICP only, no image refinement");
+      } else {
+        std::vector<int> ids;
+        for (const auto& b : sk.bones) ids.push_back(b.label);
+        const Volume mri = io::read_volume(neutral_mri.string());
+        const Volume seg = io::read_volume(neutral_seg.string());
+        if (!mri.same_grid(seg))
+          throw Error(neutral_seg.string(), "not on the grid of " + neutral_mri.string());
+        templates = reg::image_templates(mri, seg, ids, image);
+      }
+    }
+    tool.summary().set("image_refinement", !templates.empty());
     tool.summary().time("read", tread.seconds());
 
     Timer treg;
@@ -172,6 +212,15 @@ int main(int argc, char** argv) {
       Progress progress("hreg", poses.size());
       tbb::parallel_for(std::size_t(0), poses.size(), [&](std::size_t i) {
         result[i] = reg::register_pose(sk, neutral, posed[i], o);
+        if (!templates.empty()) {
+          const fs::path f = dir / "mri" / (poses[i] + ".nii.gz");
+          if (!fs::exists(f)) {
+            log::warn("hreg: no " + f.string() + ": " + poses[i] + " by surface ICP only");
+          } else {
+            const Volume scan = io::read_volume(f.string());
+            reg::refine_pose(templates, scan, result[i], image);
+          }
+        }
         progress.advance();
       });
     }
@@ -179,7 +228,7 @@ int main(int argc, char** argv) {
     tool.summary().time("register", reg_seconds);
 
     rig::PoseTransforms out;
-    int registered = 0, failed = 0, skipped = 0;
+    int registered = 0, failed = 0, skipped = 0, refined = 0, refine_tried = 0;
     double worst = 0;
     std::vector<std::string> failures;
     json per_pose = json::object();
@@ -203,9 +252,16 @@ int main(int argc, char** argv) {
                              " mm, inliers " + fixed(100 * r.summary.icp.inlier_fraction, 1) + "%" +
                              (r.summary.icp.message.empty() ? "" : " (" + r.summary.icp.message + ")"));
         }
+        if (r.image_tried) {
+          ++refine_tried;
+          if (r.image.accepted)
+            ++refined;
+          else
+            log::verbose("hreg: " + poses[i] + "/" + name + ": image refinement not used: " + r.image.message);
+        }
         out.poses[poses[i]][name] = r.transform;
-        out.figures[poses[i]][name] = figures(r.summary, bad);
-        pj[name] = figures(r.summary, bad);
+        out.figures[poses[i]][name] = figures(r, bad);
+        pj[name] = figures(r, bad);
         log::verbose("hreg: " + poses[i] + "/" + name + ": RMS " + fixed(r.summary.icp.rms_mm, 4) +
                      " mm, " + std::to_string(r.summary.icp.iterations) + " iterations, " +
                      r.summary.hypothesis);
@@ -217,6 +273,8 @@ int main(int argc, char** argv) {
     tool.summary().set("failed", failed);
     tool.summary().set("skipped", skipped);
     tool.summary().set("max_rms_mm", worst);
+    tool.summary().set("image_refined", refined);
+    tool.summary().set("image_refine_tried", refine_tried);
     for (const auto& f : failures) log::error("hreg: " + f);
     if (failed && !allow_failures)
       throw QualityError(std::to_string(failed) + " of " + std::to_string(registered) +
@@ -258,6 +316,9 @@ int main(int argc, char** argv) {
     tool.set_result_line("hreg: " + std::to_string(registered) + " bone registrations in " +
                          std::to_string(poses.size()) + " poses in " + fixed(reg_seconds, 1) +
                          " s, max RMS " + fixed(worst, 4) + " mm" +
+                         (templates.empty() ? ", surface ICP only"
+                                            : ", " + std::to_string(refined) + " of " + std::to_string(refine_tried) +
+                                                  " refined on the scans") +
                          (failed ? ", " + std::to_string(failed) + " failed (written: --allow-failures)" : "") +
                          (skipped ? ", " + std::to_string(skipped) + " missing" : "") + "; wrote " +
                          final_dir.string());

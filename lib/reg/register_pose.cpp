@@ -33,4 +33,29 @@ std::vector<BoneRegistration> register_pose(const rig::Skeleton& skeleton,
   return out;
 }
 
+void refine_pose(const std::vector<ImageTemplate>& templates, const Volume& pose_scan,
+                 std::vector<BoneRegistration>& bones, const ImageRefineOptions& options) {
+  if (templates.size() != bones.size())
+    throw Error("refine_pose: " + std::to_string(templates.size()) + " templates for " +
+                std::to_string(bones.size()) + " bones");
+  for (std::size_t b = 0; b < bones.size(); ++b) {
+    BoneRegistration& r = bones[b];
+    if (!r.present || r.summary.icp.status == IcpStatus::TooFewPairs || templates[b].points.cols() == 0)
+      continue;
+    r.image_tried = true;
+    // The residual of the transform each refinement returns.
+    auto residual = [](const ImageRefineSummary& s) { return s.accepted ? s.residual_final : s.residual_initial; };
+    r.transform = refine_with_image(templates[b], pose_scan, r.transform, options, &r.image);
+    for (const RegisterCandidate& c : r.summary.alternatives) {
+      ImageRefineSummary s;
+      const Eigen::Isometry3d T = refine_with_image(templates[b], pose_scan, c.transform, options, &s);
+      if (s.accepted && s.residual_final < 0.8 * residual(r.image)) {
+        r.transform = T;
+        r.image = s;
+        r.summary.hypothesis = c.hypothesis + " (chosen on the scans)";
+      }
+    }
+  }
+}
+
 }  // namespace hand::reg

@@ -1,6 +1,7 @@
 #include "hand/reg/register_rigid.h"
 
 #include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <limits>
 #include <utility>
 #include <vector>
@@ -11,6 +12,8 @@
 namespace hand::reg {
 
 namespace {
+
+constexpr double kDegToRad = 3.14159265358979323846 / 180;
 
 // Centroid and principal axes (columns, descending variance, right-handed).
 void principal_axes(const Eigen::MatrixXd& X, Eigen::Vector3d& c, Eigen::Matrix3d& U) {
@@ -71,6 +74,7 @@ Eigen::Isometry3d register_rigid(const Eigen::MatrixXd& S, const IcpTarget& targ
   double best_score = std::numeric_limits<double>::infinity();
   bool have = false;
   int tried = 0;
+  std::vector<RegisterCandidate> results;
   for (const auto& [name, T0] : starts) {
     IcpSummary s;
     const Eigen::Isometry3d T = icp(P, target, T0, screen ? screen_icp : o.icp, &s);
@@ -78,6 +82,7 @@ Eigen::Isometry3d register_rigid(const Eigen::MatrixXd& S, const IcpTarget& targ
     const bool ok = s.status != IcpStatus::TooFewPairs;
     const double score = ok ? s.rms_mm / std::max(s.inlier_fraction, 1e-9)
                             : std::numeric_limits<double>::infinity();
+    if (ok) results.push_back({name, T, score});
     // A principal-axes start must beat the parent chain's clearly: on nearly symmetric
     // bones its sign flips fit about as well, 180° off.
     const bool from_chain = name.rfind("pca", 0) != 0;
@@ -90,6 +95,19 @@ Eigen::Isometry3d register_rigid(const Eigen::MatrixXd& S, const IcpTarget& targ
     }
     if (ok && o.accept_rms_mm > 0 && s.status == IcpStatus::Converged && s.rms_mm <= o.accept_rms_mm)
       break;
+  }
+  // Distinct runners-up, best first.
+  std::stable_sort(results.begin(), results.end(),
+                   [](const RegisterCandidate& a, const RegisterCandidate& b) { return a.score < b.score; });
+  std::vector<Eigen::Isometry3d> taken{best_T};
+  for (const auto& c : results) {
+    if (c.hypothesis == best.hypothesis || !(c.score <= o.alternative_ratio * best_score)) continue;
+    bool distinct = true;
+    for (const auto& T : taken)
+      distinct = distinct && Eigen::AngleAxisd(c.transform.linear() * T.linear().transpose()).angle() > 5 * kDegToRad;
+    if (!distinct) continue;
+    taken.push_back(c.transform);
+    best.alternatives.push_back(c);
   }
   if (screen) best_T = icp(S, target, best_T, o.icp, &best.icp);
   best.hypotheses = tried;

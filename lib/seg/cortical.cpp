@@ -9,38 +9,10 @@
 #include <vector>
 
 #include "hand/core/error.h"
+#include "hand/io/gaussian_blur.h"
 #include "hand/seg/segment.h"
 
 namespace hand::seg {
-namespace {
-
-// Separable Gaussian of a float volume (sigma per axis in voxels), edges clamped.
-std::vector<float> gaussian(const Volume& v, double sigma_mm) {
-  std::vector<float> a(v.data), b(v.size());
-  const int n[3] = {v.dims.x(), v.dims.y(), v.dims.z()};
-  const std::size_t stride[3] = {1, static_cast<std::size_t>(n[0]), static_cast<std::size_t>(n[0]) * n[1]};
-  for (int axis = 0; axis < 3; ++axis) {
-    double s = sigma_mm / v.spacing[axis];
-    int r = std::max(1, static_cast<int>(std::ceil(3 * s)));
-    std::vector<double> w(2 * r + 1);
-    double sum = 0;
-    for (int t = -r; t <= r; ++t) sum += w[t + r] = std::exp(-0.5 * t * t / (s * s));
-    for (auto& x : w) x /= sum;
-    for (std::size_t base = 0; base < v.size(); ++base) {
-      int c = static_cast<int>(base / stride[axis] % n[axis]);
-      double acc = 0;
-      for (int t = -r; t <= r; ++t) {
-        int q = std::clamp(c + t, 0, n[axis] - 1);
-        acc += w[t + r] * a[base + (static_cast<std::ptrdiff_t>(q) - c) * static_cast<std::ptrdiff_t>(stride[axis])];
-      }
-      b[base] = static_cast<float>(acc);
-    }
-    std::swap(a, b);
-  }
-  return a;
-}
-
-}  // namespace
 
 Volume segment_full(const Volume& mri, const Volume& canc, const CorticalOptions& o, CorticalSummary* summary) {
   auto t0 = std::chrono::steady_clock::now();
@@ -107,7 +79,7 @@ Volume segment_full(const Volume& mri, const Volume& canc, const CorticalOptions
     if (dist[v] > 0 && dist[v] <= o.band_mm) band.push_back(v);
 
   // 2. Gradient magnitude of the smoothed volume, quantised.
-  std::vector<float> sm = gaussian(mri, o.sigma_mm);
+  std::vector<float> sm = gaussian_blur(mri, o.sigma_mm);
   std::vector<int> level(N, -1);
   std::vector<float> grad(band.size());
   for (std::size_t q = 0; q < band.size(); ++q) {

@@ -15,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "hand/core/distance_transform.h"
 #include "hand/core/error.h"
 #include "hand/core/log.h"
 #include "hand/core/progress.h"
@@ -107,62 +108,6 @@ void convolve_axis(Grid& g, int axis, const std::vector<double>& k) {
     }
 }
 
-// Squared Euclidean distance transform along one line [Felzenszwalb & Huttenlocher 2012]:
-// d[q] = min_p f[p] + s2 (q - p)².
-void edt_line(const std::vector<double>& f, double s2, std::vector<double>& d, std::vector<int>& v,
-              std::vector<double>& z) {
-  const int n = static_cast<int>(f.size());
-  const double inf = std::numeric_limits<double>::infinity();
-  int k = 0;
-  v[0] = 0;
-  z[0] = -inf;
-  z[1] = inf;
-  auto meet = [&](int q, int p) {
-    return ((f[q] + s2 * q * q) - (f[p] + s2 * p * p)) / (2 * s2 * (q - p));
-  };
-  for (int q = 1; q < n; ++q) {
-    double s = meet(q, v[k]);
-    while (s <= z[k]) s = meet(q, v[--k]);  // stops at k = 0: z[0] = -inf, s is finite
-    ++k;
-    v[k] = q;
-    z[k] = s;
-    z[k + 1] = inf;
-  }
-  k = 0;
-  for (int q = 0; q < n; ++q) {
-    while (z[k + 1] < q) ++k;
-    d[q] = s2 * (q - v[k]) * (q - v[k]) + f[v[k]];
-  }
-}
-
-// Euclidean distance (mm) from every node to the nearest node where `feature` is set.
-std::vector<double> distance_transform(const Grid& g, const std::vector<char>& feature,
-                                       const Eigen::Vector3d& spacing) {
-  const double big = 1e20;  // finite: keeps the parabola intersections free of inf - inf
-  std::vector<double> d(g.size());
-  for (std::size_t i = 0; i < d.size(); ++i) d[i] = feature[i] ? 0.0 : big;
-  for (int axis = 0; axis < 3; ++axis) {
-    const int len = g.n[axis];
-    const std::size_t stride = axis == 0 ? 1 : axis == 1 ? g.n.x() : static_cast<std::size_t>(g.n.x()) * g.n.y();
-    const int a1 = axis == 0 ? 1 : 0, a2 = axis == 2 ? 1 : 2;
-    std::vector<double> f(len), out(len), z(len + 1);
-    std::vector<int> v(len);
-    const double s2 = spacing[axis] * spacing[axis];
-    for (int b = 0; b < g.n[a2]; ++b)
-      for (int a = 0; a < g.n[a1]; ++a) {
-        Eigen::Vector3i p = Eigen::Vector3i::Zero();
-        p[a1] = a;
-        p[a2] = b;
-        const std::size_t base = g.at(p.x(), p.y(), p.z());
-        for (int t = 0; t < len; ++t) f[t] = d[base + t * stride];
-        edt_line(f, s2, out, v, z);
-        for (int t = 0; t < len; ++t) d[base + t * stride] = std::min(out[t], big);
-      }
-  }
-  for (double& x : d) x = std::sqrt(x);
-  return d;
-}
-
 // g - (sigma²/2) Δg (7-point Laplacian in mm; zero on the outermost layer).
 void deconvolve(Grid& g, double sigma, const Eigen::Vector3d& spacing) {
   const Grid src = g;
@@ -216,8 +161,8 @@ LabelImplicit build_implicit(const Volume& labels, int label, const Box& box,
     // Distance to the other class's nearest voxel centre, minus half a step, signed.
     std::vector<char> outside(inside.size());
     for (std::size_t i = 0; i < inside.size(); ++i) outside[i] = !inside[i];
-    const std::vector<double> d_in = distance_transform(g, inside, labels.spacing);
-    const std::vector<double> d_out = distance_transform(g, outside, labels.spacing);
+    const std::vector<double> d_in = distance_transform(g.n, inside, labels.spacing);
+    const std::vector<double> d_out = distance_transform(g.n, outside, labels.spacing);
     const double half = 0.5 * labels.spacing.minCoeff();
     for (std::size_t i = 0; i < g.size(); ++i)
       g.v[i] = static_cast<float>(inside[i] ? half - d_out[i] : d_in[i] - half);

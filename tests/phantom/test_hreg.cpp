@@ -13,6 +13,7 @@
 
 #include "hand/io/mesh_io.h"
 #include "hand/io/volume_io.h"
+#include "hand/reg/image_refine.h"
 #include "hand/reg/register_pose.h"
 #include "hand/seg/label_surface.h"
 #include "hand/seg/segment.h"
@@ -75,44 +76,69 @@ TEST(PhantomHreg, RegistersTheTruthMeshesOfTheFistAt05mm) { check_subject(HAND_F
 
 // Through the real pipeline on the 0.5 mm fixture (neutral and fist): hseg's cancellous
 // labels, hsurf's meshes, hreg's registration, against the truth. The issue asks for a
-// rotation error median <= 0.3°, max <= 1°, translation median <= 0.1 mm. Measured with the
-// asymmetric bones (tubercles, grooves, bowed triangular shafts, irregular carpals): median
-// 0.62°, max 4.9° (carpals: trapezoid, pisiform, lunate), translation median 0.03 mm; before
-// them (symmetric bones) median 1.05° with 180° flips (prox1, dist1). Segmentation noise at
-// 0.5 mm (mean surface distance 0.08 mm) on the smallest bones keeps the issue's target out
-// of reach, so this guards what is reached and the gap stays open in the issue.
+// rotation error median <= 0.3°, max <= 1°, translation median <= 0.1 mm.
+// Surface ICP alone (the paper's method) measured: median 0.62°, max 4.9° (carpals: trapezoid,
+// pisiform, lunate), translation median 0.03 mm: segmentation noise at 0.5 mm (mean surface
+// distance 0.08 mm) on the smallest bones. Refined on the scans (refine_pose): median 0.09°,
+// max 0.89° (trapezoid), translation median 0.013 mm.
 TEST(PhantomHreg, RegistersTheSegmentedFistAt05mm) {
   const std::string subject = HAND_FIXTURE_SUBJECT05;
   const rig::Skeleton sk = rig::load_skeleton(subject + "/skeleton.json");
   const rig::PoseTransforms truth = rig::load_transforms(subject + "/truth/transforms.json");
-  auto meshes = [&](const std::string& pose) {
-    const Volume mri = io::read_volume(subject + "/mri/" + pose + ".nii.gz");
-    const Volume seeds = io::read_volume(subject + "/seeds/" + pose + ".nii.gz");
-    const Volume labels = seg::segment_bones(mri, seeds, sk, seg::SegmentOptions{});
-    std::vector<int> ids;
-    for (const auto& b : sk.bones) ids.push_back(b.label);
-    return seg::label_surfaces(labels, ids);
+  std::vector<int> ids;
+  for (const auto& b : sk.bones) ids.push_back(b.label);
+  struct Scan {
+    Volume mri, labels;
+    std::vector<TriMesh> meshes;
   };
-  const std::vector<TriMesh> neutral = meshes("p00");
-  const auto reg = reg::register_pose(sk, neutral, meshes("p01"));
+  auto scan = [&](const std::string& pose) {
+    Scan s;
+    s.mri = io::read_volume(subject + "/mri/" + pose + ".nii.gz");
+    const Volume seeds = io::read_volume(subject + "/seeds/" + pose + ".nii.gz");
+    s.labels = seg::segment_bones(s.mri, seeds, sk, seg::SegmentOptions{});
+    s.meshes = seg::label_surfaces(s.labels, ids);
+    return s;
+  };
+  const Scan neutral = scan("p00"), fist = scan("p01");
+  std::vector<reg::BoneRegistration> reg = reg::register_pose(sk, neutral.meshes, fist.meshes);
+  const std::vector<reg::BoneRegistration> surface = reg;
+  reg::refine_pose(reg::image_templates(neutral.mri, neutral.labels, ids), fist.mri, reg);
   const auto& bones = truth.poses.at("p01");
-  std::vector<double> rot, trans;
+  struct Errors {
+    std::vector<double> rot, trans;
+    void add(const Eigen::Isometry3d& R, const rig::Rigid& T, const Eigen::Vector3d& c) {
+      rot.push_back(Eigen::AngleAxisd(R.linear() * T.linear().transpose()).angle() * 180 / kPi);
+      trans.push_back((R * c - T * c).norm());
+    }
+    double max_rot() const { return *std::max_element(rot.begin(), rot.end()); }
+    void print(const char* what) const {
+      std::printf("p01 %s: rotation error median %.3f max %.3f deg, translation error median %.3f max "
+                  "%.3f mm\n",
+                  what, median(rot), max_rot(), median(trans), *std::max_element(trans.begin(), trans.end()));
+    }
+  } icp, refined;
+  int accepted = 0;
   for (std::size_t b = 0; b < sk.bones.size(); ++b) {
     const std::string& name = sk.bones[b].name;
     ASSERT_TRUE(reg[b].present) << name;
-    const rig::Rigid& T = bones.at(name);
-    const Eigen::Isometry3d& R = reg[b].transform;
-    const Eigen::Vector3d c = neutral[b].V.colwise().mean().transpose();
-    rot.push_back(Eigen::AngleAxisd(R.linear() * T.linear().transpose()).angle() * 180 / kPi);
-    trans.push_back((R * c - T * c).norm());
-    std::printf("p01 %-10s rotation error %.3f deg, translation error %.3f mm (%s)\n", name.c_str(),
-                rot.back(), trans.back(), reg[b].summary.hypothesis.c_str());
+    const Eigen::Vector3d c = neutral.meshes[b].V.colwise().mean().transpose();
+    icp.add(surface[b].transform, bones.at(name), c);
+    refined.add(reg[b].transform, bones.at(name), c);
+    accepted += reg[b].image.accepted;
+    std::printf("p01 %-10s surface ICP %.3f deg / %.3f mm (%s); refined on the scans %.3f deg / %.3f mm "
+                "(%d voxels, residual %.3f -> %.3f)%s%s\n",
+                name.c_str(), icp.rot.back(), icp.trans.back(), surface[b].summary.hypothesis.c_str(),
+                refined.rot.back(), refined.trans.back(), reg[b].image.samples, reg[b].image.residual_initial,
+                reg[b].image.residual_final, reg[b].image.message.empty() ? "" : " ", reg[b].image.message.c_str());
   }
-  const double rot_max = *std::max_element(rot.begin(), rot.end());
-  std::printf("p01 through hseg and hsurf: rotation error median %.3f max %.3f deg, translation "
-              "error median %.3f max %.3f mm\n",
-              median(rot), rot_max, median(trans), *std::max_element(trans.begin(), trans.end()));
-  EXPECT_LE(median(rot), 1.0);
-  EXPECT_LE(rot_max, 6.0);
-  EXPECT_LE(median(trans), 0.1);
+  icp.print("surface ICP");
+  refined.print("refined on the scans");
+  // Surface ICP alone: what it reached before the refinement (guards the start it gets).
+  EXPECT_LE(median(icp.rot), 1.0);
+  EXPECT_LE(icp.max_rot(), 6.0);
+  // Refined: the issue's targets.
+  EXPECT_GE(accepted, 25);
+  EXPECT_LE(median(refined.rot), 0.3);
+  EXPECT_LE(refined.max_rot(), 1.0);
+  EXPECT_LE(median(refined.trans), 0.1);
 }

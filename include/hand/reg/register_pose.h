@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "hand/io/mesh_io.h"
+#include "hand/reg/image_refine.h"
 #include "hand/reg/register_rigid.h"
 #include "hand/rig/skeleton.h"
 
@@ -14,6 +15,8 @@ struct BoneRegistration {
   bool present = false;  ///< false: the bone's mesh is missing (in neutral or the pose)
   Eigen::Isometry3d transform = Eigen::Isometry3d::Identity();  ///< world neutral -> pose
   RegisterSummary summary;
+  bool image_tried = false;  ///< refine_pose() ran on this bone
+  ImageRefineSummary image;  ///< its figures (image.accepted: transform is the refined one)
 };
 
 /// Registers each bone's neutral mesh onto its mesh in the pose with register_rigid, in
@@ -29,5 +32,15 @@ std::vector<BoneRegistration> register_pose(const rig::Skeleton& skeleton,
                                             const RegisterOptions& options = {},
                                             const Eigen::Isometry3d& root_initial =
                                                 Eigen::Isometry3d::Identity());
+
+/// Refines, in place, every bone of one pose that register_pose() placed (present, with
+/// enough pairs) by refine_with_image() from its surface registration, and also from each of
+/// its RegisterSummary::alternatives: an alternative whose refined residual is below 0.8 times
+/// the chosen hypothesis's replaces it (summary.hypothesis then says so). templates: like
+/// skeleton.bones (image_templates() of the neutral scan and its labels); pose_scan: the
+/// pose's scan. A bone whose template is empty is left as it is.
+/// Throws hand::Error when the counts differ.
+void refine_pose(const std::vector<ImageTemplate>& templates, const Volume& pose_scan,
+                 std::vector<BoneRegistration>& bones, const ImageRefineOptions& options = {});
 
 }  // namespace hand::reg

@@ -4,6 +4,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <string>
+#include <vector>
 
 #include "hand/reg/icp.h"
 
@@ -22,6 +23,16 @@ struct RegisterOptions {
   /// on all points with the full options. 0: every hypothesis on all points.
   int screen_points = 1000;
   int screen_iterations = 30;
+  /// Hypotheses whose result scores within this factor of the chosen one's, and lies more
+  /// than 5° from it (and from each other), are kept as RegisterSummary::alternatives.
+  double alternative_ratio = 2.0;
+};
+
+/// One hypothesis's result.
+struct RegisterCandidate {
+  std::string hypothesis;
+  Eigen::Isometry3d transform = Eigen::Isometry3d::Identity();
+  double score = 0;  ///< rms_mm / inlier_fraction (lower is better)
 };
 
 struct RegisterSummary {
@@ -29,6 +40,10 @@ struct RegisterSummary {
   int hypotheses = 0;      ///< how many were tried
   std::string hypothesis;  ///< "initial", "initial+centroid" or "pca+-" style names
   double seconds = 0;      ///< all hypotheses
+  /// Other plausible results (see RegisterOptions::alternative_ratio), best first: on nearly
+  /// symmetric bones a flipped fit can score as well as the right one; refine_pose() judges
+  /// them on the scans.
+  std::vector<RegisterCandidate> alternatives;
 };
 
 /// Hypotheses: (1) `initial` (e.g. the parent bone's registered motion); (2) its rotation with

@@ -1,0 +1,83 @@
+#pragma once
+// Intensity refinement of a bone's rigid motion (beyond the paper, issue 5): after surface
+// ICP, the neutral scan's voxels around the bone are matched to the pose scan directly, so
+// the segmentation's per-pose noise no longer limits the registration.
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <string>
+#include <vector>
+
+#include "hand/io/volume.h"
+
+namespace hand::reg {
+
+struct ImageRefineOptions {
+  /// The region: voxels of the bone's neutral label at most inner_mm inside its boundary,
+  /// and outside voxels at most outer_mm from it (the cortical shell and the soft tissue
+  /// just beyond it carry the edges; the deep marrow carries only noise).
+  double inner_mm = 1.5;
+  double outer_mm = 2.0;
+  /// Voxels nearer to another bone's label than this plus their distance to this bone are
+  /// dropped: near a joint the neighbour moves differently.
+  double neighbour_mm = 1.0;
+  int max_iterations = 40;
+  /// Converged when the update is below this (rad, and mm at the region's radius).
+  double step_tolerance = 1e-6;
+  /// A refinement that moves the bone farther than this from the start (rotation, and
+  /// translation of the region's centroid) is rejected and the start kept: surface ICP is
+  /// trusted to that level.
+  double max_change_deg = 20.0;
+  double max_change_mm = 3.0;
+  int min_samples = 200;  ///< fewer region voxels than this: no refinement
+  /// Both scans are blurred by a Gaussian of this sigma first: trilinear interpolation of
+  /// the pose scan then smooths far less than the signal already is, so the match is not
+  /// pulled towards the voxel grid (on the phantom's fist at 0.5 mm voxels: median rotation
+  /// error 0.25° unblurred, 0.09° at one voxel). < 0: one voxel (the smallest spacing).
+  double sigma_mm = -1;
+};
+
+
+/// One bone's neutral region: voxel centres (world, mm) and their neutral intensities.
+struct ImageTemplate {
+  int label = 0;
+  Eigen::Matrix3Xd points;     ///< 3 by #samples
+  Eigen::VectorXd values;      ///< #samples
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  double radius = 0;           ///< RMS distance of the points from the centroid (mm)
+};
+
+/// Builds the templates of the given labels from the neutral scan (blurred by sigma_mm
+/// around each bone) and its label map (same grid). A label with no voxel gives an empty template.
+/// Throws hand::Error when the grids differ, or a value is not finite.
+std::vector<ImageTemplate> image_templates(const Volume& neutral_mri, const Volume& labels,
+                                           const std::vector<int>& label_ids,
+                                           const ImageRefineOptions& options = {});
+
+struct ImageRefineSummary {
+  bool accepted = false;  ///< false: the start is returned (see message)
+  std::string message;
+  int iterations = 0;
+  int samples = 0;        ///< region voxels that fell inside the pose scan
+  /// Robust RMS of the intensity residual at the start and at the result, in units of the
+  /// template's standard deviation (0: perfect match): sqrt(2 mean rho(r)) with Huber's rho
+  /// at the start's scale, which is the RMS when no residual is an outlier.
+  double residual_initial = 0, residual_final = 0;
+  double change_deg = 0, change_mm = 0;  ///< result against the start
+  double seconds = 0;
+};
+
+/// Refines the motion T (neutral world -> pose world) of one bone by robust Gauss-Newton on
+/// \f[ \min_{T,\,a,\,b,\,o} \sum_k \rho\big( (a + b \cdot (x_k - \bar x))\, I_p(T x_k) + o
+///     - I_0(x_k) \big) \f]
+/// over the template's voxels x_k, I_p trilinear in the pose scan, an intensity map that is
+/// linear in space (the bias field differs between scans) solved in closed form at every
+/// step, and Huber's rho at 1.345 robust sigmas. The pose update is a small rotation about
+/// the moved centroid and a translation. Only the part of the pose scan the bone can reach
+/// is read (blurred by sigma_mm, like the template). Rejected (start returned, accepted = false) when
+/// the residual does not drop, or the result moved past the options' limits.
+Eigen::Isometry3d refine_with_image(const ImageTemplate& region, const Volume& pose_mri,
+                                    const Eigen::Isometry3d& initial,
+                                    const ImageRefineOptions& options = {},
+                                    ImageRefineSummary* summary = nullptr);
+
+}  // namespace hand::reg

@@ -1,0 +1,412 @@
+#include "hand/reg/image_refine.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/LU>
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "hand/core/distance_transform.h"
+#include "hand/core/error.h"
+#include "hand/core/progress.h"
+#include "hand/io/gaussian_blur.h"
+
+namespace hand::reg {
+namespace {
+
+constexpr double kDeg = 180.0 / 3.14159265358979323846;
+
+struct Box {
+  Eigen::Vector3i lo = Eigen::Vector3i::Constant(std::numeric_limits<int>::max());
+  Eigen::Vector3i hi = Eigen::Vector3i::Constant(std::numeric_limits<int>::min());
+  bool empty() const { return lo.x() > hi.x(); }
+};
+
+// Trilinear value and world gradient of a volume at a world point; false outside the grid.
+class Sampler {
+ public:
+  explicit Sampler(const Volume& v) : v_(v) {
+    const Eigen::Matrix3d M = v.direction * v.spacing.asDiagonal();
+    Minv_ = M.inverse();
+    MinvT_ = Minv_.transpose();
+    top_ = (v.dims - Eigen::Vector3i::Ones()).cast<double>();
+  }
+  bool operator()(const Eigen::Vector3d& y, double& value, Eigen::Vector3d& grad) const {
+    const Eigen::Vector3d u = Minv_ * (y - v_.origin);
+    if ((u.array() < 0).any() || (u.array() > top_.array()).any()) return false;
+    int i0[3];
+    double f[3];
+    for (int a = 0; a < 3; ++a) {
+      i0[a] = std::min(static_cast<int>(u[a]), std::max(0, v_.dims[a] - 2));
+      f[a] = u[a] - i0[a];
+    }
+    const int i1 = std::min(i0[0] + 1, v_.dims.x() - 1), j1 = std::min(i0[1] + 1, v_.dims.y() - 1),
+              k1 = std::min(i0[2] + 1, v_.dims.z() - 1);
+    const double c000 = v_.at(i0[0], i0[1], i0[2]), c100 = v_.at(i1, i0[1], i0[2]),
+                 c010 = v_.at(i0[0], j1, i0[2]), c110 = v_.at(i1, j1, i0[2]),
+                 c001 = v_.at(i0[0], i0[1], k1), c101 = v_.at(i1, i0[1], k1),
+                 c011 = v_.at(i0[0], j1, k1), c111 = v_.at(i1, j1, k1);
+    const double fx = f[0], fy = f[1], fz = f[2];
+    const double c00 = c000 + fx * (c100 - c000), c10 = c010 + fx * (c110 - c010),
+                 c01 = c001 + fx * (c101 - c001), c11 = c011 + fx * (c111 - c011);
+    const double c0 = c00 + fy * (c10 - c00), c1 = c01 + fy * (c11 - c01);
+    value = c0 + fz * (c1 - c0);
+    Eigen::Vector3d g;
+    g.z() = c1 - c0;
+    g.y() = (1 - fz) * (c10 - c00) + fz * (c11 - c01);
+    const double dx00 = c100 - c000, dx10 = c110 - c010, dx01 = c101 - c001, dx11 = c111 - c011;
+    g.x() = (1 - fz) * ((1 - fy) * dx00 + fy * dx10) + fz * ((1 - fy) * dx01 + fy * dx11);
+    grad = MinvT_ * g;
+    return true;
+  }
+
+ private:
+  const Volume& v_;
+  Eigen::Matrix3d Minv_, MinvT_;
+  Eigen::Vector3d top_;
+};
+
+double median_abs(std::vector<double> v) {
+  if (v.empty()) return 0;
+  auto mid = v.begin() + v.size() / 2;
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
+// The moved region sampled in the pose scan: values, gradients, and the closed-form
+// intensity map (a + b.(x - c)) J + o fitted with weights w.
+struct Evaluation {
+  std::vector<int> index;  // template sample of each valid entry
+  std::vector<double> J;
+  std::vector<Eigen::Vector3d> G, Y;
+  Eigen::Matrix<double, 5, 1> map = Eigen::Matrix<double, 5, 1>::Zero();  // a, b (3), o
+  std::vector<double> r;   // residual of each valid entry
+};
+
+void sample(const ImageTemplate& t, const Sampler& S, const Eigen::Isometry3d& T, Evaluation& e) {
+  e.index.clear();
+  e.J.clear();
+  e.G.clear();
+  e.Y.clear();
+  for (Eigen::Index k = 0; k < t.points.cols(); ++k) {
+    const Eigen::Vector3d y = T * t.points.col(k).eval();
+    double v;
+    Eigen::Vector3d g;
+    if (!S(y, v, g)) continue;
+    e.index.push_back(static_cast<int>(k));
+    e.J.push_back(v);
+    e.G.push_back(g);
+    e.Y.push_back(y);
+  }
+}
+
+Eigen::Matrix<double, 5, 1> basis(const ImageTemplate& t, int k, double J) {
+  const Eigen::Vector3d d = (t.points.col(k) - t.centroid) / std::max(t.radius, 1e-9);
+  Eigen::Matrix<double, 5, 1> phi;
+  phi << J, J * d.x(), J * d.y(), J * d.z(), 1.0;
+  return phi;
+}
+
+// Weighted least-squares intensity map, then residuals.
+void fit_map(const ImageTemplate& t, Evaluation& e, const std::vector<double>* w) {
+  Eigen::Matrix<double, 5, 5> A = Eigen::Matrix<double, 5, 5>::Zero();
+  Eigen::Matrix<double, 5, 1> rhs = Eigen::Matrix<double, 5, 1>::Zero();
+  for (std::size_t i = 0; i < e.index.size(); ++i) {
+    const auto phi = basis(t, e.index[i], e.J[i]);
+    const double wi = w ? (*w)[i] : 1.0;
+    A.noalias() += wi * phi * phi.transpose();
+    rhs.noalias() += wi * t.values[e.index[i]] * phi;
+  }
+  A.diagonal().array() += 1e-12 * std::max(1.0, A.diagonal().maxCoeff());
+  e.map = A.ldlt().solve(rhs);
+  e.r.resize(e.index.size());
+  for (std::size_t i = 0; i < e.index.size(); ++i)
+    e.r[i] = basis(t, e.index[i], e.J[i]).dot(e.map) - t.values[e.index[i]];
+}
+
+double huber(double r, double delta) {
+  const double a = std::abs(r);
+  return a <= delta ? 0.5 * r * r : delta * (a - 0.5 * delta);
+}
+
+// Robust RMS of the residuals in units of sd: sqrt(2 mean rho(r)) with Huber's rho at delta,
+// the map refitted by iteratively reweighted least squares (equals the RMS without outliers).
+double robust_rms(const ImageTemplate& t, Evaluation& e, double delta, double sd) {
+  fit_map(t, e, nullptr);
+  std::vector<double> w(e.index.size());
+  for (int round = 0; round < 3; ++round) {
+    for (std::size_t i = 0; i < w.size(); ++i) w[i] = std::abs(e.r[i]) <= delta ? 1.0 : delta / std::abs(e.r[i]);
+    fit_map(t, e, &w);
+  }
+  double c = 0;
+  for (double r : e.r) c += huber(r, delta);
+  return std::sqrt(2 * c / std::max<std::size_t>(1, e.r.size())) / sd;
+}
+
+double sigma_of(const Volume& v, const ImageRefineOptions& o) {
+  return o.sigma_mm < 0 ? v.spacing.minCoeff() : o.sigma_mm;
+}
+
+// Voxels lo..hi (inclusive, clipped to the grid) of v, blurred by sigma_mm (ImageRefineOptions):
+// the crop is grown by the kernel's reach first, so its values equal the whole volume's blur.
+// first: the crop's voxel (0, 0, 0) in v.
+Volume blurred_crop(const Volume& v, Eigen::Vector3i lo, Eigen::Vector3i hi, double sigma_mm,
+                    Eigen::Vector3i* first = nullptr) {
+  for (int a = 0; a < 3; ++a) {
+    const int pad = static_cast<int>(std::ceil(3 * sigma_mm / v.spacing[a])) + 1;
+    lo[a] = std::clamp(lo[a] - pad, 0, v.dims[a] - 1);
+    hi[a] = std::clamp(hi[a] + pad, 0, v.dims[a] - 1);
+  }
+  Volume c(hi - lo + Eigen::Vector3i::Ones(), v.spacing);
+  c.direction = v.direction;
+  c.origin = v.world(lo.x(), lo.y(), lo.z());
+  for (int k = 0; k < c.dims.z(); ++k)
+    for (int j = 0; j < c.dims.y(); ++j)
+      for (int i = 0; i < c.dims.x(); ++i) c.at(i, j, k) = v.at(lo.x() + i, lo.y() + j, lo.z() + k);
+  c.data = gaussian_blur(c, sigma_mm);
+  if (first) *first = lo;
+  return c;
+}
+
+}  // namespace
+
+std::vector<ImageTemplate> image_templates(const Volume& mri, const Volume& labels,
+                                           const std::vector<int>& label_ids,
+                                           const ImageRefineOptions& o) {
+  if (!mri.same_grid(labels))
+    throw Error("image_templates: the neutral scan and its label map are on different grids");
+  if (!(o.inner_mm >= 0 && o.outer_mm >= 0 && o.neighbour_mm >= 0))
+    throw Error("image_templates: inner_mm, outer_mm and neighbour_mm must be >= 0");
+  // Bounding box of every wanted label, in one pass.
+  int top = 0;
+  for (int id : label_ids) top = std::max(top, id);
+  std::vector<int> slot(top + 1, -1);
+  for (std::size_t i = 0; i < label_ids.size(); ++i)
+    if (label_ids[i] > 0) slot[label_ids[i]] = static_cast<int>(i);
+  std::vector<Box> boxes(label_ids.size());
+  for (int k = 0; k < labels.dims.z(); ++k)
+    for (int j = 0; j < labels.dims.y(); ++j)
+      for (int i = 0; i < labels.dims.x(); ++i) {
+        const float l = labels.at(i, j, k);
+        if (!(l > 0) || l > top) continue;
+        const int s = slot[static_cast<int>(l)];
+        if (s < 0) continue;
+        boxes[s].lo = boxes[s].lo.cwiseMin(Eigen::Vector3i(i, j, k));
+        boxes[s].hi = boxes[s].hi.cwiseMax(Eigen::Vector3i(i, j, k));
+      }
+
+  std::vector<ImageTemplate> out(label_ids.size());
+  const double reach = o.outer_mm + o.neighbour_mm;
+  for (std::size_t s = 0; s < label_ids.size(); ++s) {
+    ImageTemplate& t = out[s];
+    t.label = label_ids[s];
+    if (boxes[s].empty()) continue;
+    Eigen::Vector3i lo, n;
+    for (int a = 0; a < 3; ++a) {
+      const int pad = static_cast<int>(std::ceil(reach / labels.spacing[a])) + 1;
+      lo[a] = std::max(0, boxes[s].lo[a] - pad);
+      n[a] = std::min(labels.dims[a] - 1, boxes[s].hi[a] + pad) - lo[a] + 1;
+    }
+    const std::size_t N = static_cast<std::size_t>(n.x()) * n.y() * n.z();
+    std::vector<char> mine(N), other(N), outside(N);
+    const float want = static_cast<float>(t.label);
+    for (int k = 0; k < n.z(); ++k)
+      for (int j = 0; j < n.y(); ++j)
+        for (int i = 0; i < n.x(); ++i) {
+          const std::size_t c = i + static_cast<std::size_t>(n.x()) * (j + static_cast<std::size_t>(n.y()) * k);
+          const float l = labels.at(lo.x() + i, lo.y() + j, lo.z() + k);
+          mine[c] = l == want;
+          outside[c] = !mine[c];
+          other[c] = l > 0 && l != want;
+        }
+    const std::vector<double> d_mine = distance_transform(n, mine, labels.spacing);
+    const std::vector<double> d_out = distance_transform(n, outside, labels.spacing);
+    const std::vector<double> d_other = distance_transform(n, other, labels.spacing);
+    Eigen::Vector3i shift;
+    const Volume blurred = blurred_crop(mri, lo, lo + n - Eigen::Vector3i::Ones(), sigma_of(mri, o), &shift);
+    std::vector<Eigen::Vector3d> pts;
+    std::vector<double> vals;
+    for (int k = 0; k < n.z(); ++k)
+      for (int j = 0; j < n.y(); ++j)
+        for (int i = 0; i < n.x(); ++i) {
+          const std::size_t c = i + static_cast<std::size_t>(n.x()) * (j + static_cast<std::size_t>(n.y()) * k);
+          const bool keep = mine[c] ? d_out[c] <= o.inner_mm + 1e-9 : d_mine[c] <= o.outer_mm + 1e-9;
+          if (!keep || d_other[c] < d_mine[c] + o.neighbour_mm) continue;
+          const int I = lo.x() + i, J = lo.y() + j, K = lo.z() + k;
+          const double v = blurred.at(I - shift.x(), J - shift.y(), K - shift.z());
+          if (!std::isfinite(v))
+            throw Error("image_templates: the neutral scan has a non-finite voxel at (" +
+                        std::to_string(I) + ", " + std::to_string(J) + ", " + std::to_string(K) + ")");
+          pts.push_back(mri.world(I, J, K));
+          vals.push_back(v);
+        }
+    t.points.resize(3, static_cast<Eigen::Index>(pts.size()));
+    t.values.resize(static_cast<Eigen::Index>(vals.size()));
+    for (std::size_t k = 0; k < pts.size(); ++k) {
+      t.points.col(static_cast<Eigen::Index>(k)) = pts[k];
+      t.values[static_cast<Eigen::Index>(k)] = vals[k];
+    }
+    if (!pts.empty()) {
+      t.centroid = t.points.rowwise().mean();
+      t.radius = std::sqrt((t.points.colwise() - t.centroid).squaredNorm() / pts.size());
+    }
+  }
+  return out;
+}
+
+Eigen::Isometry3d refine_with_image(const ImageTemplate& t, const Volume& pose, const Eigen::Isometry3d& initial,
+                                    const ImageRefineOptions& o, ImageRefineSummary* summary) {
+  Timer timer;
+  ImageRefineSummary sum;
+  auto finish = [&](const Eigen::Isometry3d& T) {
+    sum.seconds = timer.seconds();
+    if (summary) *summary = sum;
+    return T;
+  };
+  if (pose.empty()) throw Error("refine_with_image: empty pose scan");
+  if (t.points.cols() < std::max(o.min_samples, 10)) {
+    sum.message = "region of " + std::to_string(t.points.cols()) + " voxels is too small";
+    return finish(initial);
+  }
+  double mean = t.values.mean();
+  const double sd = std::sqrt((t.values.array() - mean).square().mean());
+  if (!(sd > 0)) {
+    sum.message = "the region has no contrast";
+    return finish(initial);
+  }
+  // The pose scan near the bone: the moved template's box, grown by the farthest an accepted
+  // refinement may move a point.
+  double reach = 0;
+  for (Eigen::Index k = 0; k < t.points.cols(); ++k) reach = std::max(reach, (t.points.col(k) - t.centroid).norm());
+  const double margin = std::min(o.max_change_mm + reach * o.max_change_deg / kDeg, 4.0) + 2 * pose.spacing.maxCoeff();
+  Eigen::Vector3d blo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity()), bhi = -blo;
+  for (Eigen::Index k = 0; k < t.points.cols(); ++k) {
+    const Eigen::Vector3d u = pose.continuous_index(initial * t.points.col(k).eval());
+    blo = blo.cwiseMin(u);
+    bhi = bhi.cwiseMax(u);
+  }
+  const Eigen::Vector3d mvox = (margin * pose.spacing.cwiseInverse());
+  Eigen::Vector3i lo, hi;
+  for (int a = 0; a < 3; ++a) {
+    lo[a] = static_cast<int>(std::floor(std::max(blo[a] - mvox[a], -1.0)));
+    hi[a] = static_cast<int>(std::ceil(std::min(bhi[a] + mvox[a], double(pose.dims[a]))));
+  }
+  if ((lo.array() > hi.array()).any() || (hi.array() < 0).any() || (lo.array() >= pose.dims.array()).any()) {
+    sum.message = "the moved region lies outside the pose scan";
+    return finish(initial);
+  }
+  const Volume crop = blurred_crop(pose, lo.cwiseMax(0), hi.cwiseMin(pose.dims - Eigen::Vector3i::Ones()), sigma_of(pose, o));
+  const Sampler S(crop);
+  Evaluation e;
+  sample(t, S, initial, e);
+  if (static_cast<int>(e.index.size()) < o.min_samples) {
+    sum.message = "the moved region leaves the pose scan";
+    return finish(initial);
+  }
+  {
+    double m = 0, m2 = 0;
+    for (double v : e.J) m += v, m2 += v * v;
+    m /= e.J.size();
+    if (!(std::sqrt(std::max(0.0, m2 / e.J.size() - m * m)) > 1e-6 * std::max(sd, std::abs(m)))) {
+      sum.message = "the pose scan has no contrast around the bone";
+      return finish(initial);
+    }
+  }
+  // The robust scale is fixed at the start's, so that the start and the result are judged alike.
+  fit_map(t, e, nullptr);
+  double delta_ref;
+  {
+    std::vector<double> a(e.r.size());
+    for (std::size_t i = 0; i < a.size(); ++i) a[i] = std::abs(e.r[i]);
+    delta_ref = std::max(1.345 * 1.4826 * median_abs(a), 1e-12 * sd);
+  }
+  sum.residual_initial = robust_rms(t, e, delta_ref, sd);
+
+  Eigen::Isometry3d T = initial;
+  std::vector<double> w;
+  Evaluation trial;
+  const double R = std::max(t.radius, 1.0);
+  int it = 0;
+  bool converged = false;
+  for (; it < o.max_iterations && !converged; ++it) {
+    // Robust weights from the current residuals (Huber at 1.345 robust sigmas), map refit.
+    std::vector<double> a(e.r.size());
+    for (std::size_t i = 0; i < a.size(); ++i) a[i] = std::abs(e.r[i]);
+    const double delta = std::max(1.345 * 1.4826 * median_abs(a), 1e-12 * sd);
+    w.resize(e.r.size());
+    for (std::size_t i = 0; i < w.size(); ++i) w[i] = a[i] <= delta ? 1.0 : delta / a[i];
+    fit_map(t, e, &w);
+    auto cost = [&](const Evaluation& x) {
+      double c = 0;
+      for (double r : x.r) c += huber(r, delta);
+      return c / std::max<std::size_t>(1, x.r.size());
+    };
+    const double c0 = cost(e);
+    // Gauss-Newton normal equations in (w rotation about the moved centroid, t).
+    const Eigen::Vector3d c = T * t.centroid;
+    Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
+    Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
+    for (std::size_t i = 0; i < e.index.size(); ++i) {
+      const double scale = basis(t, e.index[i], 1.0).head<4>().dot(e.map.head<4>());
+      const Eigen::Vector3d gy = scale * e.G[i];
+      Eigen::Matrix<double, 6, 1> row;
+      row.head<3>() = (e.Y[i] - c).cross(gy);  // d/dw of gy . (w x (y - c))
+      row.tail<3>() = gy;
+      const double wi = a[i] <= delta ? 1.0 : delta / a[i];
+      H.noalias() += wi * row * row.transpose();
+      g.noalias() += wi * e.r[i] * row;
+    }
+    // Levenberg-Marquardt on the model (damping scaled by the diagonal: units do not matter).
+    double lambda = 1e-4;
+    bool stepped = false;
+    for (int tries = 0; tries < 8 && !stepped; ++tries, lambda *= 10) {
+      Eigen::Matrix<double, 6, 6> A = H;
+      A.diagonal() += lambda * H.diagonal().cwiseMax(1e-12 * H.diagonal().maxCoeff());
+      const Eigen::Matrix<double, 6, 1> d = -A.ldlt().solve(g);
+      if (!d.allFinite()) break;
+      Eigen::Isometry3d step = Eigen::Isometry3d::Identity();
+      const double angle = d.head<3>().norm();
+      if (angle > 0) step.linear() = Eigen::AngleAxisd(angle, d.head<3>() / angle).toRotationMatrix();
+      step.translation() = c - step.linear() * c + d.tail<3>();
+      const Eigen::Isometry3d Tn = step * T;
+      sample(t, S, Tn, trial);
+      if (static_cast<int>(trial.index.size()) < o.min_samples) continue;
+      // Same weights rule, same delta: evaluate the trial's cost.
+      trial.map = e.map;
+      trial.r.resize(trial.index.size());
+      for (std::size_t i = 0; i < trial.index.size(); ++i)
+        trial.r[i] = basis(t, trial.index[i], trial.J[i]).dot(e.map) - t.values[trial.index[i]];
+      if (cost(trial) <= c0) {
+        T = Tn;
+        std::swap(e, trial);
+        stepped = true;
+        // The step's largest displacement of a point at the region's radius, against the
+        // tolerance at that radius.
+        converged = angle * R + d.tail<3>().norm() < o.step_tolerance * R;
+      }
+    }
+    if (!stepped) {
+      converged = true;  // no descent from here: a (local) minimum of the model
+      break;
+    }
+  }
+  sum.iterations = it;
+  sum.samples = static_cast<int>(e.index.size());
+  sum.residual_final = robust_rms(t, e, delta_ref, sd);
+  const Eigen::Isometry3d D = T * initial.inverse();
+  sum.change_deg = Eigen::AngleAxisd(D.linear()).angle() * kDeg;
+  sum.change_mm = (T * t.centroid - initial * t.centroid).norm();
+  if (sum.change_deg > o.max_change_deg || sum.change_mm > o.max_change_mm) {
+    sum.message = "moved " + std::to_string(sum.change_deg) + " deg / " + std::to_string(sum.change_mm) +
+                  " mm from the surface registration: rejected";
+    return finish(initial);
+  }
+  if (!(sum.residual_final <= sum.residual_initial)) {
+    sum.message = "the intensity residual did not drop: rejected";
+    return finish(initial);
+  }
+  sum.accepted = true;
+  return finish(T);
+}
+
+}  // namespace hand::reg

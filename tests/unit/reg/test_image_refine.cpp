@@ -1,0 +1,214 @@
+// Intensity refinement of a rigid bone motion on scans rendered in code: a bone-like shape
+// (bright marrow, dark shell, intermediate surroundings, with partial volumes) scanned in a
+// neutral and a moved pose; the refinement must recover the known motion from a start a few
+// degrees off, with noise, a different bias field and a foreign structure near the bone.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <functional>
+#include <random>
+
+#include "hand/core/error.h"
+#include "hand/reg/image_refine.h"
+#include "hand/reg/register_pose.h"
+
+using namespace hand;
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+double capsule(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b, double r) {
+  const Eigen::Vector3d ab = b - a;
+  const double h = std::clamp((p - a).dot(ab) / ab.squaredNorm(), 0.0, 1.0);
+  return (p - a - h * ab).norm() - r;
+}
+
+// Signed distance-like function of a small bone without symmetries (mm, < 0 inside).
+double bone(const Eigen::Vector3d& p) {
+  double d = capsule(p, Eigen::Vector3d(-7, 0, 0), Eigen::Vector3d(7, 0, 0), 3.0);
+  d = std::min(d, (p - Eigen::Vector3d(6.5, 1.0, 0.5)).norm() - 4.0);
+  d = std::min(d, (p - Eigen::Vector3d(-5, -1, 2.5)).norm() - 2.2);
+  return d;
+}
+
+// Tissue intensity at a point of the bone's own frame: marrow 1.0 deeper than 1 mm, shell 0.15,
+// soft tissue 0.55.
+double tissue(const Eigen::Vector3d& p) {
+  const double d = bone(p);
+  return d < -1.0 ? 1.0 : d < 0 ? 0.15 : 0.55;
+}
+
+Eigen::Isometry3d motion(double degrees, const Eigen::Vector3d& axis, const Eigen::Vector3d& t) {
+  Eigen::Isometry3d M = Eigen::Isometry3d::Identity();
+  M.linear() = Eigen::AngleAxisd(degrees * kPi / 180, axis.normalized()).toRotationMatrix();
+  M.translation() = t;
+  return M;
+}
+
+// A 0.5 mm scan of the scene `value` (world point -> intensity), 4x4x4 samples per voxel
+// (partial volumes), times `bias`, plus Gaussian noise of sigma `noise`.
+Volume scan(const std::function<double(const Eigen::Vector3d&)>& value, double noise, unsigned seed,
+            const std::function<double(const Eigen::Vector3d&)>& bias = nullptr) {
+  Volume v(Eigen::Vector3i(56, 36, 32), Eigen::Vector3d::Constant(0.5));
+  v.origin = Eigen::Vector3d(-13.75, -8.75, -7.75);
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> n(0, noise);
+  for (int k = 0; k < v.dims.z(); ++k)
+    for (int j = 0; j < v.dims.y(); ++j)
+      for (int i = 0; i < v.dims.x(); ++i) {
+        double s = 0;
+        for (int q = 0; q < 64; ++q) {
+          const Eigen::Vector3d off((q % 4 - 1.5) / 4, (q / 4 % 4 - 1.5) / 4, (q / 16 - 1.5) / 4);
+          s += value(v.world(Eigen::Vector3d(i, j, k) + off));
+        }
+        const Eigen::Vector3d x = v.world(i, j, k);
+        v.at(i, j, k) = static_cast<float>(s / 64 * (bias ? bias(x) : 1.0) + (noise > 0 ? n(rng) : 0.0));
+      }
+  return v;
+}
+
+// The neutral scene's cancellous label (label 7).
+Volume labels_of(const Volume& like) {
+  Volume l(like.dims, like.spacing);
+  l.origin = like.origin;
+  l.kind = VoxelKind::Label;
+  for (int k = 0; k < l.dims.z(); ++k)
+    for (int j = 0; j < l.dims.y(); ++j)
+      for (int i = 0; i < l.dims.x(); ++i) l.at(i, j, k) = bone(l.world(i, j, k)) < -1.0 ? 7.f : 0.f;
+  return l;
+}
+
+struct Errors {
+  double deg, mm;
+};
+Errors errors(const Eigen::Isometry3d& A, const Eigen::Isometry3d& B, const Eigen::Vector3d& at) {
+  return {Eigen::AngleAxisd(A.linear() * B.linear().transpose()).angle() * 180 / kPi, (A * at - B * at).norm()};
+}
+
+struct Case {
+  Volume neutral, labels;
+  Eigen::Isometry3d truth = motion(25, Eigen::Vector3d(0.3, 1, 0.4), Eigen::Vector3d(0.8, -0.6, 0.4));
+  Eigen::Isometry3d start = motion(3, Eigen::Vector3d(1, -0.2, 0.5), Eigen::Vector3d(0.3, 0.2, -0.2)) * truth;
+};
+
+Case make_case(double noise) {
+  Case c;
+  c.neutral = scan(tissue, noise, 1);
+  c.labels = labels_of(c.neutral);
+  return c;
+}
+
+// Refines the case's start on `pose`, prints and returns the errors against the truth.
+Errors refine(const Case& c, const Volume& pose, const char* what, reg::ImageRefineSummary& s) {
+  const auto t = reg::image_templates(c.neutral, c.labels, {7});
+  const Eigen::Isometry3d T = reg::refine_with_image(t[0], pose, c.start, {}, &s);
+  const Errors e = errors(T, c.truth, t[0].centroid);
+  std::printf("%s: %.4f deg, %.5f mm after %d iterations (%s)\n", what, e.deg, e.mm, s.iterations,
+              s.accepted ? "accepted" : s.message.c_str());
+  return e;
+}
+
+}  // namespace
+
+TEST(ImageRefine, TemplateHoldsTheBandAroundTheLabelOnly) {
+  const Case c = make_case(0);
+  reg::ImageRefineOptions o;
+  const auto t = reg::image_templates(c.neutral, c.labels, {7, 9}, o);
+  ASSERT_EQ(t.size(), 2u);
+  EXPECT_EQ(t[1].points.cols(), 0);  // label 9 has no voxel
+  ASSERT_GT(t[0].points.cols(), 1000);
+  for (Eigen::Index k = 0; k < t[0].points.cols(); ++k) {
+    // Label boundary at bone = -1: inside at most inner_mm (+ half a voxel's diagonal), outside
+    // at most outer_mm.
+    const double d = bone(t[0].points.col(k)) + 1.0;
+    ASSERT_GT(d, -o.inner_mm - 0.5) << k;
+    ASSERT_LT(d, o.outer_mm + 0.5) << k;
+  }
+}
+
+TEST(ImageRefine, RecoversAKnownMotionWithoutNoise) {
+  const Case c = make_case(0);
+  const Volume pose = scan([&](const Eigen::Vector3d& y) { return tissue(c.truth.inverse() * y); }, 0, 2);
+  reg::ImageRefineSummary s;
+  const Errors e = refine(c, pose, "no noise", s);
+  EXPECT_TRUE(s.accepted) << s.message;
+  EXPECT_LT(s.residual_final, s.residual_initial);
+  EXPECT_GT(errors(c.start, c.truth, Eigen::Vector3d::Zero()).deg, 2.9);
+  // Measured: 0.026° / 0.002 mm from a 3° / 0.4 mm start.
+  EXPECT_LT(e.deg, 0.06);
+  EXPECT_LT(e.mm, 0.005);
+}
+
+TEST(ImageRefine, RecoversAKnownMotionThroughNoiseAndAnotherBiasField) {
+  const Case c = make_case(0.03);
+  // The pose scan: other noise, and a bias field that varies 20% across the bone.
+  const Volume pose = scan([&](const Eigen::Vector3d& y) { return tissue(c.truth.inverse() * y); }, 0.03, 2,
+                           [](const Eigen::Vector3d& x) { return 1.1 + 0.1 * x.x() / 10 - 0.05 * x.y() / 10; });
+  reg::ImageRefineSummary s;
+  const Errors e = refine(c, pose, "noise and bias", s);
+  EXPECT_TRUE(s.accepted) << s.message;
+  // Measured: 0.064° / 0.005 mm.
+  EXPECT_LT(e.deg, 0.3) << s.iterations << " iterations";
+  EXPECT_LT(e.mm, 0.03);
+}
+
+TEST(ImageRefine, ToleratesAForeignStructureInTheBand) {
+  const Case c = make_case(0.03);
+  // A dark tendon-like rod that is not in the neutral scan passes along the bone in the pose.
+  const Volume pose = scan(
+      [&](const Eigen::Vector3d& y) {
+        const Eigen::Vector3d p = c.truth.inverse() * y;
+        return capsule(p, Eigen::Vector3d(-8, 0, 4.6), Eigen::Vector3d(2, 0, 4.6), 1.0) < 0 ? 0.15 : tissue(p);
+      },
+      0.03, 2);
+  reg::ImageRefineSummary s;
+  const Errors e = refine(c, pose, "foreign structure", s);
+  EXPECT_TRUE(s.accepted) << s.message;
+  // Measured: 0.35° / 0.002 mm.
+  EXPECT_LT(e.deg, 0.7);
+  EXPECT_LT(e.mm, 0.05);
+}
+
+TEST(ImageRefine, KeepsTheStartWhenTheScanHasNothingToMatch) {
+  const Case c = make_case(0);
+  const auto t = reg::image_templates(c.neutral, c.labels, {7});
+  Volume flat = c.neutral;
+  std::fill(flat.data.begin(), flat.data.end(), 0.5f);
+  reg::ImageRefineSummary s;
+  // A flat pose scan: nothing to match.
+  Eigen::Isometry3d T = reg::refine_with_image(t[0], flat, c.start, {}, &s);
+  EXPECT_FALSE(s.accepted);
+  EXPECT_FALSE(s.message.empty());
+  EXPECT_TRUE(T.isApprox(c.start));
+  // A start that puts the bone outside the pose scan.
+  T = reg::refine_with_image(t[0], c.neutral, motion(0, Eigen::Vector3d::UnitX(), Eigen::Vector3d(500, 0, 0)), {}, &s);
+  EXPECT_FALSE(s.accepted);
+  EXPECT_NE(s.message.find("outside"), std::string::npos) << s.message;
+}
+
+TEST(ImageRefine, RejectsScansOnAnotherGridThanTheirLabels) {
+  const Case c = make_case(0);
+  Volume other = c.labels;
+  other.origin.x() += 1.0;
+  EXPECT_THROW(reg::image_templates(c.neutral, other, {7}), Error);
+}
+
+TEST(ImageRefine, RefinePoseRefinesEveryPlacedBone) {
+  const Case c = make_case(0);
+  const Volume pose = scan([&](const Eigen::Vector3d& y) { return tissue(c.truth.inverse() * y); }, 0, 2);
+  const auto t = reg::image_templates(c.neutral, c.labels, {7, 9});
+  std::vector<reg::BoneRegistration> bones(2);
+  bones[0].present = true;
+  bones[0].summary.icp.status = reg::IcpStatus::Converged;
+  bones[0].transform = c.start;
+  bones[1].present = true;  // empty template: left alone
+  bones[1].summary.icp.status = reg::IcpStatus::Converged;
+  reg::refine_pose(t, pose, bones);
+  EXPECT_TRUE(bones[0].image_tried);
+  EXPECT_TRUE(bones[0].image.accepted);
+  EXPECT_LT(errors(bones[0].transform, c.truth, t[0].centroid).deg, 0.06);
+  EXPECT_FALSE(bones[1].image_tried);
+  EXPECT_THROW(reg::refine_pose({t[0]}, pose, bones), Error);
+}
