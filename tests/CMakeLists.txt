@@ -64,6 +64,15 @@ add_test(NAME fixture.phantom05
 # ("phantom;phantom05") into separate arguments and loses the properties after it.
 set_tests_properties(fixture.phantom05 PROPERTIES FIXTURES_SETUP "phantom;phantom05" TIMEOUT 1200
   ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share")
+# hphantom --bones on the MyoHand meshes when ../shared/data holds them (else nothing: the
+# tests that read this subject skip). It sets up "phantom" as well, for the reason above.
+set(HAND_DATA_DIR ${PROJECT_SOURCE_DIR}/../shared/data)
+set(HAND_FIXTURE_BONES_SUBJECT ${CMAKE_CURRENT_BINARY_DIR}/fixture/subject_bones)
+add_test(NAME fixture.phantom_bones
+  COMMAND bash -c "if [ -f \"$1/myohand/placement.json\" ]; then exec \"$2\" \"$3\" --bones \"$1/myohand\" --force --quiet --voxel 1 --poses 3 --no-pictures --skin-facet 1.5 --truth-skin-facet 3; else rm -rf \"$3\"; fi"
+          fixture ${HAND_DATA_DIR} $<TARGET_FILE:hphantom> ${HAND_FIXTURE_BONES_SUBJECT})
+set_tests_properties(fixture.phantom_bones PROPERTIES FIXTURES_SETUP "phantom;phantom_bones" TIMEOUT 1200
+  ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share")
 # Command-line tests that read the phantom fixture subject.
 set_tests_properties(cli.hrig_motion cli.hreg_subject PROPERTIES FIXTURES_REQUIRED phantom
   ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share;HAND_FIXTURE_SUBJECT=${HAND_FIXTURE_SUBJECT}")
@@ -75,7 +84,9 @@ target_include_directories(hand_phantom_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR
   ${PROJECT_SOURCE_DIR}/lib/phantom)
 target_compile_definitions(hand_phantom_tests PRIVATE
   HAND_FIXTURE_SUBJECT="${HAND_FIXTURE_SUBJECT}"
-  HAND_FIXTURE_SUBJECT05="${HAND_FIXTURE_SUBJECT05}")
+  HAND_FIXTURE_SUBJECT05="${HAND_FIXTURE_SUBJECT05}"
+  HAND_FIXTURE_BONES_SUBJECT="${HAND_FIXTURE_BONES_SUBJECT}"
+  HAND_TEST_DATA_DIR="${HAND_DATA_DIR}")
 hand_warnings(hand_phantom_tests)
 gtest_discover_tests(hand_phantom_tests DISCOVERY_TIMEOUT 60
   PROPERTIES FIXTURES_REQUIRED phantom ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share"

@@ -27,6 +27,9 @@ int main(int argc, char** argv) {
   app.add_option("--skin-facet", o.skin_facet_mm, "Neutral skin mesh facet size, mm")->capture_default_str();
   app.add_option("--truth-skin-facet", o.truth_skin_facet_mm, "Per-pose truth skin facet size, mm")
       ->capture_default_str();
+  app.add_option("--bones", o.bones_dir,
+                 "Folder with real bone meshes and placement.json (README.md) instead of the "
+                 "procedural bones");
   app.add_option("--skeleton", skeleton_path, "Skeleton definition (default: share/skeleton.json)");
   app.add_flag("--no-pictures", no_pictures, "Skip the mid-slice PNG of each pose");
   app.add_flag("--force", force, "Replace the subject folder if it exists");

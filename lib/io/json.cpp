@@ -9,7 +9,8 @@ nlohmann::json read_json(const std::string& path) {
   std::string text = read_text_file(path);
   try {
     return nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {
+    // parse_error, and out_of_range for numbers beyond double (1e999).
     throw Error(path, std::string("not valid JSON: ") + e.what());
   }
 }

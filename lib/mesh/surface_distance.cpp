@@ -1,10 +1,6 @@
 // Point-to-surface distances on a CGAL AABB tree of triangles (CGAL lives in lib/mesh only).
 #include "hand/mesh/surface_distance.h"
 
-#include <CGAL/AABB_traits.h>
-#include <CGAL/AABB_tree.h>
-#include <CGAL/AABB_triangle_primitive.h>
-#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
 #include <tbb/blocked_range.h>
 #include <tbb/parallel_for.h>
 
@@ -14,42 +10,13 @@
 #include <vector>
 
 #include "hand/core/error.h"
+#include "triangle_tree.h"
 
 namespace hand::mesh {
 namespace {
 
-using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
-using Point = Kernel::Point_3;
-using Triangle = Kernel::Triangle_3;
-using TriangleIt = std::vector<Triangle>::const_iterator;
-using Primitive = CGAL::AABB_triangle_primitive<Kernel, TriangleIt>;
-using Tree = CGAL::AABB_tree<CGAL::AABB_traits<Kernel, Primitive>>;
-
-// The tree keeps iterators into `triangles`, so both live together.
-struct TriangleTree {
-  std::vector<Triangle> triangles;
-  Tree tree;
-};
-
-void build(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F, const std::string& what,
-           TriangleTree& t) {
-  io::validate_mesh(V, F, what);
-  if (F.rows() == 0) throw Error(what + ": the mesh has no faces");
-  t.triangles.reserve(F.rows());
-  auto pt = [&V](int i) { return Point(V(i, 0), V(i, 1), V(i, 2)); };
-  for (Eigen::Index f = 0; f < F.rows(); ++f) {
-    Triangle tri(pt(F(f, 0)), pt(F(f, 1)), pt(F(f, 2)));
-    // A zero-area face has no well-defined projection; its points lie on its edges, which
-    // in a mesh without boundary belong to neighbouring faces as well.
-    if (!tri.is_degenerate()) t.triangles.push_back(tri);
-  }
-  if (t.triangles.empty()) throw Error(what + ": every face is degenerate (zero area)");
-  t.tree.rebuild(t.triangles.cbegin(), t.triangles.cend());
-  // Build the hierarchy and the search hint structure now: queries from several threads
-  // are then read-only (CGAL builds both lazily on the first query otherwise).
-  t.tree.build();
-  t.tree.accelerate_distance_queries();
-}
+using detail::Point;
+using detail::TriangleTree;
 
 void distances(const TriangleTree& t, const Eigen::MatrixXd& P, Eigen::VectorXd& D) {
   D.resize(P.rows());
@@ -93,15 +60,15 @@ void point_mesh_distances(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F,
   if (P.cols() != 3) throw Error("point_mesh_distances: P must be #P by 3");
   if (!P.allFinite()) throw Error("point_mesh_distances: a query point is not finite");
   TriangleTree t;
-  build(V, F, "point_mesh_distances", t);
+  detail::build_triangle_tree(V, F, "point_mesh_distances", t);
   distances(t, P, D);
 }
 
 SurfaceDistance surface_distance(const TriMesh& a, const TriMesh& b,
                                  const SurfaceDistanceOptions& options) {
   TriangleTree ta, tb;
-  build(a.V, a.F, "surface_distance: mesh A", ta);
-  build(b.V, b.F, "surface_distance: mesh B", tb);
+  detail::build_triangle_tree(a.V, a.F, "surface_distance: mesh A", ta);
+  detail::build_triangle_tree(b.V, b.F, "surface_distance: mesh B", tb);
   Eigen::VectorXd dab, dba;
   distances(tb, samples(a, options.face_centroids), dab);
   distances(ta, samples(b, options.face_centroids), dba);
@@ -115,4 +82,30 @@ SurfaceDistance surface_distance(const TriMesh& a, const TriMesh& b,
   return r;
 }
 
+namespace detail {
+
+void build_triangle_tree(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F, const std::string& what,
+                         TriangleTree& t) {
+  io::validate_mesh(V, F, what);
+  if (F.rows() == 0) throw Error(what + ": the mesh has no faces");
+  t.triangles.reserve(F.rows());
+  t.face_of.reserve(F.rows());
+  auto pt = [&V](int i) { return Point(V(i, 0), V(i, 1), V(i, 2)); };
+  for (Eigen::Index f = 0; f < F.rows(); ++f) {
+    detail::Triangle tri(pt(F(f, 0)), pt(F(f, 1)), pt(F(f, 2)));
+    // A zero-area face has no well-defined projection; its points lie on its edges, which
+    // in a mesh without boundary belong to neighbouring faces as well.
+    if (tri.is_degenerate()) continue;
+    t.triangles.push_back(tri);
+    t.face_of.push_back(static_cast<int>(f));
+  }
+  if (t.triangles.empty()) throw Error(what + ": every face is degenerate (zero area)");
+  t.tree.rebuild(t.triangles.cbegin(), t.triangles.cend());
+  // Build the hierarchy and the search hint structure now: queries from several threads
+  // are then read-only (CGAL builds both lazily on the first query otherwise).
+  t.tree.build();
+  t.tree.accelerate_distance_queries();
+}
+
+}  // namespace detail
 }  // namespace hand::mesh

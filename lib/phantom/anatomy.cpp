@@ -31,20 +31,6 @@ Eigen::AlignedBox3d capsule_box(const Eigen::Vector3d& a, const Eigen::Vector3d&
   return box;
 }
 
-// A bone frame: long axis `dir`, dorsal roughly `up`, base at `origin`.
-Eigen::Isometry3d frame(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir,
-                        const Eigen::Vector3d& up) {
-  Eigen::Vector3d y = dir.normalized();
-  Eigen::Vector3d z = (up - up.dot(y) * y).normalized();
-  Eigen::Vector3d x = y.cross(z);
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.linear().col(0) = x;
-  T.linear().col(1) = y;
-  T.linear().col(2) = z;
-  T.translation() = origin;
-  return T;
-}
-
 // A unit vector tilted from `v` by `deg` degrees in a random direction.
 Eigen::Vector3d tilt(const Eigen::Vector3d& v, double deg, std::mt19937& rng) {
   std::uniform_real_distribution<double> u(0, 2 * kPi);
@@ -64,6 +50,19 @@ Eigen::Vector3d random_vector(double lo, double hi, std::mt19937& rng) {
 }
 
 }  // namespace
+
+Eigen::Isometry3d bone_frame(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir,
+                             const Eigen::Vector3d& up) {
+  Eigen::Vector3d y = dir.normalized();
+  Eigen::Vector3d z = (up - up.dot(y) * y).normalized();
+  Eigen::Vector3d x = y.cross(z);
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear().col(0) = x;
+  T.linear().col(1) = y;
+  T.linear().col(2) = z;
+  T.translation() = origin;
+  return T;
+}
 
 double ellipsoid_value(const Eigen::Vector3d& p, const Eigen::Vector3d& r) {
   // Quilez's bound: k0 (k0 - 1) / k1 with k0 = |p / r|, k1 = |p / r²|.
@@ -90,7 +89,49 @@ double BoneShape::shaft(const Eigen::Vector3d& p) const {
   return v;
 }
 
+// Trilinear value of an axis-aligned grid; beyond it, the value at the nearest border point
+// plus the distance to it (the border lies outside the bone, so the sign stays right).
+static double grid_value(const Volume& g, const Eigen::Vector3d& p) {
+  Eigen::Vector3d q = (p - g.origin).cwiseQuotient(g.spacing);
+  const Eigen::Vector3d hi = (g.dims - Eigen::Vector3i::Ones()).cast<double>();
+  const Eigen::Vector3d c = q.cwiseMax(0.0).cwiseMin(hi);
+  const double beyond = (q - c).cwiseProduct(g.spacing).norm();
+  int i0[3];
+  double t[3];
+  for (int a = 0; a < 3; ++a) {
+    i0[a] = std::min(static_cast<int>(c[a]), std::max(0, g.dims[a] - 2));
+    t[a] = c[a] - i0[a];
+  }
+  double v = 0;
+  for (int corner = 0; corner < 8; ++corner) {
+    double w = 1;
+    int idx[3];
+    for (int a = 0; a < 3; ++a) {
+      const int bit = (corner >> a) & 1;
+      w *= bit ? t[a] : 1 - t[a];
+      idx[a] = std::min(i0[a] + bit, g.dims[a] - 1);
+    }
+    if (w != 0) v += w * g.at(idx[0], idx[1], idx[2]);
+  }
+  return v + beyond;
+}
+
+Eigen::Vector3d BoneShape::midline_point(double y) const {
+  if (sdf) {
+    if (midline.empty()) return Eigen::Vector3d(0, y, 0);
+    const double s = std::clamp(y, 0.0, static_cast<double>(midline.size() - 1));
+    const std::size_t i = std::min(static_cast<std::size_t>(s), midline.size() - 1);
+    const std::size_t j = std::min(i + 1, midline.size() - 1);
+    const Eigen::Vector2d m = midline[i] + (s - i) * (midline[j] - midline[i]);
+    return Eigen::Vector3d(m.x(), y, m.y());
+  }
+  const double y0 = base_radii.y(), y1 = head_center().y();
+  const double t = std::clamp((y - y0) / std::max(y1 - y0, 1e-9), 0.0, 1.0);
+  return Eigen::Vector3d(0, y, 4 * bow * t * (1 - t));
+}
+
 double BoneShape::outer(const Eigen::Vector3d& p) const {
+  if (sdf) return grid_value(*sdf, p);
   double f;
   if (carpal) {
     f = ellipsoid_value(p, radii);
@@ -122,7 +163,9 @@ double BoneShape::cancellous(const Eigen::Vector3d& p) const { return outer(p) +
 
 Eigen::AlignedBox3d BoneShape::local_box() const {
   Eigen::AlignedBox3d box;
-  if (carpal) {
+  if (sdf) {
+    box = mesh_box;
+  } else if (carpal) {
     box = Eigen::AlignedBox3d(-radii, radii);
   } else {
     Eigen::Vector3d head = tuft_radii.x() > 0 ? tuft_radii : Eigen::Vector3d::Constant(head_radius);
@@ -162,17 +205,24 @@ double Tendon::value(const Eigen::Vector3d& p) const { return capsule_value(p, a
 
 Eigen::AlignedBox3d Tendon::local_box() const { return capsule_box(a, b, std::max(rx, rz)); }
 
+int required_bone(const rig::Skeleton& skeleton, const std::string& name) {
+  int i = skeleton.bone_index(name);
+  if (i < 0)
+    throw Error("skeleton", "hphantom's hand needs bone '" + name + "' (use the default skeleton)");
+  return i;
+}
+
+void set_long_bone_cortex(BoneShape& b) {
+  const bool mc = b.name.rfind("mc", 0) == 0, dist = b.name.rfind("dist", 0) == 0;
+  b.cortex_shaft = mc ? 1.4 : dist ? 0.8 : 1.2;
+  b.cortex_end = dist ? 0.5 : 0.6;
+}
+
 Anatomy build_anatomy(const rig::Skeleton& skeleton) {
   Anatomy A;
   A.skeleton = skeleton;
   A.bones.resize(skeleton.bones.size());
-  auto idx = [&](const std::string& name) {
-    int i = skeleton.bone_index(name);
-    if (i < 0)
-      throw Error("skeleton", "hphantom's procedural hand needs bone '" + name +
-                                  "' (use the default skeleton, or --bones for other anatomy)");
-    return i;
-  };
+  auto idx = [&](const std::string& name) { return required_bone(skeleton, name); };
   for (std::size_t i = 0; i < skeleton.bones.size(); ++i) A.bones[i].name = skeleton.bones[i].name;
 
   // Adult lengths (mm): metacarpals after Lazar & Schulter-Ellis (1980, Am J Phys Anthropol
@@ -203,8 +253,7 @@ Anatomy build_anatomy(const rig::Skeleton& skeleton) {
     b.base_radii = mc ? Eigen::Vector3d(n == "mc1" ? 4.6 : (n == "mc2" || n == "mc3") ? 4.0 : 3.6,
                                         4.0, 1.4 * l.rz)
                       : Eigen::Vector3d(1.3 * l.rx, 2.8, 1.35 * l.rz);
-    b.cortex_shaft = mc ? 1.4 : dist ? 0.8 : 1.2;
-    b.cortex_end = dist ? 0.5 : 0.6;
+    set_long_bone_cortex(b);
     // Asymmetry that registration can lock onto, each feature several voxels and wider than
     // the cortex: shafts palmar-concave (bowed dorsally) with a flat palmar face, bases with
     // palmar tubercles (phalanges; the collateral ligaments' insertions) or a dorsal-radial
@@ -282,7 +331,7 @@ Anatomy build_anatomy(const rig::Skeleton& skeleton) {
     Eigen::Vector3d origin = r.base;
     for (const std::string& n : {"mc" + f, "prox" + f, "mid" + f, "dist" + f}) {
       BoneShape& b = A.bones[idx(n)];
-      b.to_world = frame(origin, dir, up);
+      b.to_world = bone_frame(origin, dir, up);
       origin += (b.length + A.joint_gap) * dir;
     }
   }
@@ -295,10 +344,16 @@ Anatomy build_anatomy(const rig::Skeleton& skeleton) {
   Eigen::Vector3d torigin(-25, -8, -8);
   for (const char* n : {"mc1", "prox1", "dist1"}) {
     BoneShape& b = A.bones[idx(n)];
-    b.to_world = frame(torigin, tdir, tup);
+    b.to_world = bone_frame(torigin, tdir, tup);
     torigin += (b.length + A.joint_gap) * tdir;
   }
 
+  add_soft_tissue(A);
+  return A;
+}
+
+void add_soft_tissue(Anatomy& A) {
+  auto idx = [&](const std::string& name) { return required_bone(A.skeleton, name); };
   // Soft tissue, each part moving with one bone. Fingers: capsules around the phalanges,
   // shifted palmar for the pulp; palm: capsules around the metacarpals plus a muscular slab
   // (interossei, lumbricals); thenar and hypothenar eminences; a forearm stub at the wrist.
@@ -360,7 +415,7 @@ Anatomy build_anatomy(const rig::Skeleton& skeleton) {
         const double y0 = b.base_radii.y(), y1 = b.head_center().y();
         Eigen::Vector3d prev;
         for (int k = 0; k <= 4; ++k) {
-          const Eigen::Vector3d inside(0, y0 + 0.25 * k * (y1 - y0), b.bow * k * (4 - k) / 4.0);
+          const Eigen::Vector3d inside = b.midline_point(y0 + 0.25 * k * (y1 - y0));
           const Eigen::Vector3d dir(0, 0, side);
           const Eigen::Vector3d q = b.exit_point(inside, dir) + clearance * dir;
           if (k > 0) A.tendons.push_back({bi, prev, q, rx, rz});
@@ -369,7 +424,6 @@ Anatomy build_anatomy(const rig::Skeleton& skeleton) {
       }
     }
   }
-  return A;
 }
 
 rig::Rig build_truth_rig(const Anatomy& A, unsigned seed) {

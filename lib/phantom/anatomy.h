@@ -4,9 +4,12 @@
 // move with the bones, and the ground-truth joint rig.
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <memory>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
+#include "hand/io/volume.h"
 #include "hand/rig/rig.h"
 #include "hand/rig/skeleton.h"
 
@@ -27,6 +30,8 @@ struct Blob {
 /// centre is the joint centre of the next joint (a sphere, an ellipsoid for the distal tufts);
 /// carpals: an ellipsoid centred at the origin. Both with blobs added or carved, so that no
 /// bone maps onto itself under a rotation (rigid registration must be able to find it).
+/// Mesh bones (hphantom --bones) are a sampled signed distance instead, in the same kind of
+/// local frame, with length, widths and head measured from the mesh.
 struct BoneShape {
   std::string name;
   bool carpal = false;
@@ -42,9 +47,21 @@ struct BoneShape {
   Eigen::Vector3d radii = Eigen::Vector3d::Ones();     ///< carpal ellipsoid, mm
   double cortex_shaft = 1.2, cortex_end = 0.6;         ///< cortical thickness, mm
   Eigen::Isometry3d to_world = Eigen::Isometry3d::Identity();  ///< local -> neutral world
+  /// Mesh bones: signed distance (mm) to the mesh on an axis-aligned grid in the local frame
+  /// (identity direction), interpolated trilinearly; null for procedural bones.
+  std::shared_ptr<const Volume> sdf;
+  Eigen::AlignedBox3d mesh_box;            ///< mesh bones: local box of the mesh's vertices
+  Eigen::Vector3d mesh_head = Eigen::Vector3d::Zero();  ///< mesh bones: fitted head centre
+  /// Mesh bones: (x, z) of the section centroid at y = 0, 1, 2, ... mm (the bone's midline).
+  std::vector<Eigen::Vector2d> midline;
 
   /// Centre of the head sphere in the local frame.
-  Eigen::Vector3d head_center() const { return Eigen::Vector3d(0, length - head_radius, 0); }
+  Eigen::Vector3d head_center() const {
+    return sdf ? mesh_head : Eigen::Vector3d(0, length - head_radius, 0);
+  }
+  /// A point on the bone's midline at height y (inside the bone): the bowed shaft axis, or
+  /// the mesh's section centroid.
+  Eigen::Vector3d midline_point(double y) const;
   /// Signed function of the whole bone (< 0 inside), about a distance in mm near the surface.
   double outer(const Eigen::Vector3d& local) const;
   /// The same for the cancellous core: the bone shrunk by the cortical thickness there.
@@ -98,6 +115,24 @@ struct Anatomy {
 /// hand: bones are found by name). Lengths and widths are adult averages (see anatomy.cpp).
 Anatomy build_anatomy(const rig::Skeleton& skeleton);
 
+/// The hand with the bones of real meshes: `dir`/placement.json (README.md, "hphantom --bones")
+/// gives each mesh's file, bone name (a skeleton name or a MyoHand name), scale and
+/// placement. Each bone's local frame, length, widths and head come from its mesh; the soft
+/// tissue and tendons are built around them as for the procedural hand. `figures` receives
+/// the measured joint gaps and per-bone sizes. Throws hand::Error naming the file.
+Anatomy build_mesh_anatomy(const rig::Skeleton& skeleton, const std::string& dir,
+                           nlohmann::json* figures = nullptr);
+
+/// Soft tissue (skin parts, muscle, fat) and tendons around the bones of `anatomy`, which
+/// must be the default 27-bone hand with its bone shapes and frames set.
+void add_soft_tissue(Anatomy& anatomy);
+
+/// Index of bone `name` in `skeleton`; throws hand::Error when it has none.
+int required_bone(const rig::Skeleton& skeleton, const std::string& name);
+
+/// Cortical thickness of a long bone by its kind (metacarpal, distal or other phalanx).
+void set_long_bone_cortex(BoneShape& bone);
+
 /// The ground-truth rig: per joint, axes tilted a few degrees off the bone frame, the centre
 /// inside the parent's head, and quadratic residuals with 0.2-0.5 mm of translation and 1-2°
 /// of rotation at the ends of the range; random parts drawn from `seed`.
@@ -108,6 +143,11 @@ inline double smooth_min(double a, double b, double k) {
   double h = std::max(k - std::abs(a - b), 0.0) / k;
   return std::min(a, b) - h * h * k * 0.25;
 }
+
+/// A bone frame: long axis (local +y) `dir`, dorsal (+z) `up` made orthogonal to it, base at
+/// `origin`.
+Eigen::Isometry3d bone_frame(const Eigen::Vector3d& origin, const Eigen::Vector3d& dir,
+                             const Eigen::Vector3d& up);
 
 /// Approximate signed distance to an axis-aligned ellipsoid (exact sign, distance near it).
 double ellipsoid_value(const Eigen::Vector3d& p, const Eigen::Vector3d& radii);

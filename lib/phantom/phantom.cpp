@@ -111,7 +111,10 @@ json make_phantom(const std::string& dir, const rig::Skeleton& skeleton, const P
 
   Timer total;
   json figures;
-  Anatomy A = build_anatomy(skeleton);
+  json mesh_bones;
+  Anatomy A = o.bones_dir.empty() ? build_anatomy(skeleton) : build_mesh_anatomy(skeleton, o.bones_dir, &mesh_bones);
+  figures["seconds_anatomy"] = total.seconds();
+  if (!o.bones_dir.empty()) figures["mesh_bones"] = mesh_bones;
   rig::Rig truth_rig = build_truth_rig(A, o.seed);
   const int nb = static_cast<int>(A.bones.size());
   std::vector<int> labels(nb);
@@ -258,12 +261,14 @@ json make_phantom(const std::string& dir, const rig::Skeleton& skeleton, const P
                  {"supersample", o.supersample},
                  {"bone_facet_mm", o.bone_facet_mm},
                  {"skin_facet_mm", o.skin_facet_mm},
-                 {"truth_skin_facet_mm", o.truth_skin_facet_mm}}},
+                 {"truth_skin_facet_mm", o.truth_skin_facet_mm},
+                 {"bones", o.bones_dir}}},
                {"noise_sigma", o.noise * tissue_intensity(kFat)},
                {"tissues", tissues},
                {"skin_thickness_mm", A.skin_thickness},
                {"fat_thickness_mm", A.fat_thickness},
                {"joint_gap_mm", A.joint_gap},
+               {"mesh_bones", o.bones_dir.empty() ? json(nullptr) : mesh_bones},
                {"crease_labels", {{"0", "none"}, {"1", "finger-joint crease"}, {"2", "palm line"}}}};
   io::write_json(out("truth/phantom.json"), info);
 

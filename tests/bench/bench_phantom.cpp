@@ -1,4 +1,5 @@
-// hphantom benchmarks: the whole 12-pose subject at 1 mm and at 0.5 mm (the paper's voxel).
+// hphantom benchmarks: the whole 12-pose subject at 1 mm and at 0.5 mm (the paper's voxel),
+// and at 1 mm with the MyoHand bone meshes (--bones; listed only where ../shared/data has them).
 //   hand_bench_phantom CASE    (cases: --list)
 #include <unistd.h>
 
@@ -13,18 +14,26 @@
 using namespace hand;
 
 int main(int argc, char** argv) {
-  const char* cases[] = {"phantom-1mm", "phantom-0.5mm"};
+  const std::string myohand = std::string(HAND_BENCH_DATA_DIR) + "/myohand";
+  const bool have_myohand = std::filesystem::exists(myohand + "/placement.json");
   if (argc != 2 || !std::strcmp(argv[1], "--list")) {
-    for (const char* c : cases) std::printf("%s\n", c);
+    for (const char* c : {"phantom-1mm", "phantom-0.5mm"}) std::printf("%s\n", c);
+    if (have_myohand) std::printf("phantom-bones-1mm\n");
     return argc == 2 ? 0 : 1;
   }
   phantom::PhantomOptions o;
-  if (!std::strcmp(argv[1], "phantom-1mm"))
+  const char* stage = "hphantom";
+  if (!std::strcmp(argv[1], "phantom-1mm")) {
     o.voxel_mm = 1.0;
-  else if (!std::strcmp(argv[1], "phantom-0.5mm"))
+  } else if (!std::strcmp(argv[1], "phantom-0.5mm")) {
     o.voxel_mm = 0.5;
-  else
+  } else if (!std::strcmp(argv[1], "phantom-bones-1mm") && have_myohand) {
+    o.voxel_mm = 1.0;
+    o.bones_dir = myohand;
+    stage = "hphantom --bones myohand";
+  } else {
     return 1;
+  }
   log::set_level(log::Level::Quiet);
   auto dir = std::filesystem::temp_directory_path() / ("hand-bench-phantom-" + std::to_string(getpid()));
   Timer t;
@@ -38,6 +47,6 @@ int main(int argc, char** argv) {
   for (const auto& p : f["poses"]) seeds = std::max(seeds, p["seed_fraction"].get<double>());
   std::snprintf(q, sizeof q, "skin %d tris, bones %d tris, seeds <= %.3f%%", f["skin_triangles"].get<int>(),
                 f["truth_bone_triangles"].get<int>(), 100 * seeds);
-  bench::report("hphantom", size, s, q);
+  bench::report(stage, size, s, q);
   return 0;
 }

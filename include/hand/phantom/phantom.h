@@ -3,6 +3,7 @@
 // oracle of every stage's accuracy tests. See README.md ("hphantom") for what it writes.
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "hand/rig/skeleton.h"
 
@@ -20,15 +21,23 @@ struct PhantomOptions {
   double skin_facet_mm = 0.45;    ///< skin/neutral.obj: facet size (>200k triangles at 0.45)
   double truth_skin_facet_mm = 1.2;  ///< truth/skin/pNN.obj facet size
   bool pictures = true;           ///< mri/pNN.png
+  /// Real bone meshes instead of the procedural bones: a folder with placement.json
+  /// (README.md, "hphantom --bones"); empty: procedural.
+  std::string bones_dir;
 };
 
 /// Writes a complete subject folder at `dir` (DESIGN.md layout: skeleton.json, mri/,
-/// seeds/, skin/, truth/) for `skeleton` (the default 27-bone hand). Everything is written
+/// seeds/, skin/, truth/) for `skeleton` (the default 27-bone hand), with procedural bones or
+/// the meshes of options.bones_dir. Everything is written
 /// into a staging folder next to `dir` and moved into place at the end; `dir` must not exist
 /// unless `replace` (then it is replaced only after success). Returns figures of the run
 /// (sizes, counts, seconds per step). Throws hand::Error.
 nlohmann::json make_phantom(const std::string& dir, const rig::Skeleton& skeleton,
                             const PhantomOptions& options, bool replace = false);
+
+/// The default skeleton's name for a MyoHand bone ("3mc" -> "mc3", "2proxph" -> "prox2",
+/// "thumbdist" -> "dist1", carpals unchanged); other names are returned as they are.
+std::string myohand_bone_name(const std::string& name);
 
 /// Names of the built-in poses, p00 first.
 std::vector<std::string> builtin_pose_names();

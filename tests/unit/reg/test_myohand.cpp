@@ -12,6 +12,7 @@
 
 #include "hand/io/json.h"
 #include "hand/io/mesh_io.h"
+#include "hand/phantom/phantom.h"
 #include "hand/reg/register_pose.h"
 #include "hand/rig/fit.h"
 #include "hand/rig/rig.h"
@@ -24,18 +25,6 @@ using namespace hand;
 namespace {
 
 constexpr double kDeg = 180 / 3.14159265358979323846;
-
-// MyoHand's file names -> the skeleton's bone names.
-std::string bone_name(const std::string& myo) {
-  if (myo == "thumbprox") return "prox1";
-  if (myo == "thumbdist") return "dist1";
-  for (const char* kind : {"mc", "proxph", "midph", "distph"})
-    if (myo.size() > 1 && myo.substr(1) == kind) {
-      const std::string k = kind;
-      return (k == "mc" ? "mc" : k == "proxph" ? "prox" : k == "midph" ? "mid" : "dist") + myo.substr(0, 1);
-    }
-  return myo;  // carpals share their names
-}
 
 struct Hand {
   rig::Skeleton sk = rig::default_skeleton();
@@ -51,7 +40,7 @@ const Hand* myohand() {
     h->bones.resize(h->sk.bones.size());
     const nlohmann::json p = io::read_json(dir + "/myohand/placement.json");
     for (const auto& [myo, b] : p["bones"].items()) {
-      const int k = h->sk.bone_index(bone_name(myo));
+      const int k = h->sk.bone_index(phantom::myohand_bone_name(myo));
       if (k < 0) throw Error(myo, "no such bone in the skeleton");
       TriMesh m = io::read_mesh(dir + "/myohand/" + b["file"].get<std::string>());
       Eigen::Matrix4d T;
