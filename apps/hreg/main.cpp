@@ -47,7 +47,7 @@ json figures(const reg::BoneRegistration& r, bool failed) {
     j["image"] = {{"accepted", m.accepted},         {"residual_initial", m.residual_initial},
                   {"residual_final", m.residual_final}, {"change_deg", m.change_deg},
                   {"change_mm", m.change_mm},       {"iterations", m.iterations},
-                  {"samples", m.samples}};
+                  {"samples", m.samples},           {"neighbours", m.neighbours}};
     if (!m.message.empty()) j["image"]["message"] = m.message;
   }
   return j;

@@ -222,16 +222,43 @@ std::vector<ImageTemplate> image_templates(const Volume& mri, const Volume& labe
     const std::vector<double> d_mine = distance_transform(n, mine, labels.spacing);
     const std::vector<double> d_out = distance_transform(n, outside, labels.spacing);
     const std::vector<double> d_other = distance_transform(n, other, labels.spacing);
+    // Each other label in the crop, for the nearest one of the voxels they take.
+    std::vector<int> others;
+    for (std::size_t c = 0; c < N; ++c)
+      if (other[c]) {
+        const int l = static_cast<int>(labels.at(lo.x() + static_cast<int>(c % n.x()),
+                                                 lo.y() + static_cast<int>(c / n.x() % n.y()),
+                                                 lo.z() + static_cast<int>(c / (static_cast<std::size_t>(n.x()) * n.y()))));
+        if (std::find(others.begin(), others.end(), l) == others.end()) others.push_back(l);
+      }
+    std::vector<std::vector<double>> d_each;
+    for (int l : others) {
+      std::vector<char> f(N);
+      for (int k = 0; k < n.z(); ++k)
+        for (int j = 0; j < n.y(); ++j)
+          for (int i = 0; i < n.x(); ++i)
+            f[i + static_cast<std::size_t>(n.x()) * (j + static_cast<std::size_t>(n.y()) * k)] =
+                labels.at(lo.x() + i, lo.y() + j, lo.z() + k) == static_cast<float>(l);
+      d_each.push_back(distance_transform(n, f, labels.spacing));
+    }
     Eigen::Vector3i shift;
     const Volume blurred = blurred_crop(mri, lo, lo + n - Eigen::Vector3i::Ones(), sigma_of(mri, o), &shift);
     std::vector<Eigen::Vector3d> pts;
     std::vector<double> vals;
+    std::vector<int> near;
     for (int k = 0; k < n.z(); ++k)
       for (int j = 0; j < n.y(); ++j)
         for (int i = 0; i < n.x(); ++i) {
           const std::size_t c = i + static_cast<std::size_t>(n.x()) * (j + static_cast<std::size_t>(n.y()) * k);
           const bool keep = mine[c] ? d_out[c] <= o.inner_mm + 1e-9 : d_mine[c] <= o.outer_mm + 1e-9;
-          if (!keep || d_other[c] < d_mine[c] + o.neighbour_mm) continue;
+          if (!keep) continue;
+          int nearest = 0;
+          if (d_other[c] < d_mine[c] + o.neighbour_mm) {
+            std::size_t best = 0;
+            for (std::size_t q = 1; q < others.size(); ++q)
+              if (d_each[q][c] < d_each[best][c]) best = q;
+            nearest = others[best];
+          }
           const int I = lo.x() + i, J = lo.y() + j, K = lo.z() + k;
           const double v = blurred.at(I - shift.x(), J - shift.y(), K - shift.z());
           if (!std::isfinite(v))
@@ -239,25 +266,55 @@ std::vector<ImageTemplate> image_templates(const Volume& mri, const Volume& labe
                         std::to_string(I) + ", " + std::to_string(J) + ", " + std::to_string(K) + ")");
           pts.push_back(mri.world(I, J, K));
           vals.push_back(v);
+          near.push_back(nearest);
         }
     t.points.resize(3, static_cast<Eigen::Index>(pts.size()));
     t.values.resize(static_cast<Eigen::Index>(vals.size()));
+    t.neighbour.resize(static_cast<Eigen::Index>(near.size()));
+    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+    int own = 0;
     for (std::size_t k = 0; k < pts.size(); ++k) {
       t.points.col(static_cast<Eigen::Index>(k)) = pts[k];
       t.values[static_cast<Eigen::Index>(k)] = vals[k];
+      t.neighbour[static_cast<Eigen::Index>(k)] = near[k];
+      if (!near[k]) sum += pts[k], ++own;
     }
-    if (!pts.empty()) {
-      t.centroid = t.points.rowwise().mean();
-      t.radius = std::sqrt((t.points.colwise() - t.centroid).squaredNorm() / pts.size());
+    if (own > 0) {
+      t.centroid = sum / own;
+      double r2 = 0;
+      for (std::size_t k = 0; k < pts.size(); ++k)
+        if (!near[k]) r2 += (pts[k] - t.centroid).squaredNorm();
+      t.radius = std::sqrt(r2 / own);
     }
   }
   return out;
 }
 
-Eigen::Isometry3d refine_with_image(const ImageTemplate& t, const Volume& pose, const Eigen::Isometry3d& initial,
-                                    const ImageRefineOptions& o, ImageRefineSummary* summary) {
+Eigen::Isometry3d refine_with_image(const ImageTemplate& region, const Volume& pose, const Eigen::Isometry3d& initial,
+                                    const ImageRefineOptions& o, ImageRefineSummary* summary,
+                                    const std::vector<int>& with_neighbours) {
   Timer timer;
   ImageRefineSummary sum;
+  sum.neighbours = static_cast<int>(with_neighbours.size());
+  // The samples used: the bone's own, and those of the neighbours named.
+  ImageTemplate t;
+  {
+    std::vector<Eigen::Index> use;
+    for (Eigen::Index k = 0; k < region.points.cols(); ++k) {
+      const int l = region.neighbour.size() ? region.neighbour[k] : 0;
+      if (!l || std::find(with_neighbours.begin(), with_neighbours.end(), l) != with_neighbours.end())
+        use.push_back(k);
+    }
+    t.label = region.label;
+    t.centroid = region.centroid;
+    t.radius = region.radius;
+    t.points.resize(3, static_cast<Eigen::Index>(use.size()));
+    t.values.resize(static_cast<Eigen::Index>(use.size()));
+    for (std::size_t i = 0; i < use.size(); ++i) {
+      t.points.col(static_cast<Eigen::Index>(i)) = region.points.col(use[i]);
+      t.values[static_cast<Eigen::Index>(i)] = region.values[use[i]];
+    }
+  }
   auto finish = [&](const Eigen::Isometry3d& T) {
     sum.seconds = timer.seconds();
     if (summary) *summary = sum;

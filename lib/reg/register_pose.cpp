@@ -1,5 +1,7 @@
 #include "hand/reg/register_pose.h"
 
+#include <algorithm>
+
 #include "hand/core/error.h"
 
 namespace hand::reg {
@@ -38,10 +40,16 @@ void refine_pose(const std::vector<ImageTemplate>& templates, const Volume& pose
   if (templates.size() != bones.size())
     throw Error("refine_pose: " + std::to_string(templates.size()) + " templates for " +
                 std::to_string(bones.size()) + " bones");
+  auto refinable = [&](std::size_t b) {
+    const BoneRegistration& r = bones[b];
+    return r.present && r.summary.icp.status != IcpStatus::TooFewPairs && templates[b].points.cols() > 0;
+  };
+  std::vector<Eigen::Isometry3d> icp(bones.size());
+  for (std::size_t b = 0; b < bones.size(); ++b) icp[b] = bones[b].transform;
+  // Pass 1: every bone on its own region, from ICP's result and its alternatives.
   for (std::size_t b = 0; b < bones.size(); ++b) {
+    if (!refinable(b)) continue;
     BoneRegistration& r = bones[b];
-    if (!r.present || r.summary.icp.status == IcpStatus::TooFewPairs || templates[b].points.cols() == 0)
-      continue;
     r.image_tried = true;
     // The residual of the transform each refinement returns.
     auto residual = [](const ImageRefineSummary& s) { return s.accepted ? s.residual_final : s.residual_initial; };
@@ -55,6 +63,37 @@ void refine_pose(const std::vector<ImageTemplate>& templates, const Volume& pose
         r.summary.hypothesis = c.hypothesis + " (chosen on the scans)";
       }
     }
+  }
+  // Pass 2: a bone whose neighbours moved with it (within together_deg and together_mm after
+  // pass 1) is refined again on its region together with theirs, the voxels between them
+  // included: small bones packed in a block (the carpals) gain most.
+  std::vector<Eigen::Isometry3d> first(bones.size());
+  for (std::size_t b = 0; b < bones.size(); ++b) first[b] = bones[b].transform;
+  for (std::size_t b = 0; b < bones.size(); ++b) {
+    if (!refinable(b) || !bones[b].image.accepted) continue;
+    const ImageTemplate& t = templates[b];
+    std::vector<int> together;
+    for (Eigen::Index k = 0; k < t.neighbour.size(); ++k) {
+      const int l = t.neighbour[k];
+      if (!l || std::find(together.begin(), together.end(), l) != together.end()) continue;
+      for (std::size_t j = 0; j < bones.size(); ++j) {
+        if (j == b || templates[j].label != l || !refinable(j) || !bones[j].image.accepted) continue;
+        const Eigen::Isometry3d D = first[j].inverse() * first[b];
+        if (Eigen::AngleAxisd(D.linear()).angle() * 180 / 3.14159265358979323846 <= options.together_deg &&
+            (D * t.centroid - t.centroid).norm() <= options.together_mm)
+          together.push_back(l);
+      }
+    }
+    if (together.empty()) continue;
+    ImageRefineSummary s;
+    const Eigen::Isometry3d T = refine_with_image(t, pose_scan, first[b], options, &s, together);
+    if (!s.accepted) continue;
+    // The change is reported from ICP's result, as for pass 1; the residuals are this pass's
+    // (its larger region).
+    s.change_deg = Eigen::AngleAxisd((T * icp[b].inverse()).linear()).angle() * 180 / 3.14159265358979323846;
+    s.change_mm = (T * t.centroid - icp[b] * t.centroid).norm();
+    bones[b].transform = T;
+    bones[b].image = s;
   }
 }
 

@@ -8,6 +8,10 @@
 //                 poses, poses in parallel like hreg --subject
 //   icp-pairs     plain point-to-plane ICP from the truth perturbed by 5° and 2 mm, one
 //                 start per pair, one thread: the case Open3D is compared on
+//   reg-image     refine_pose on the scans (as hreg --subject after ICP), 27 bones x 11
+//                 poses, poses in parallel, from the truth perturbed by 1.5° and 0.2 mm (what
+//                 surface ICP through segmentation leaves), the truth p00 cancellous labels;
+//                 reading the scans included
 //   hand_bench_reg CASE           (cases: --list)
 //   hand_bench_reg export DIR     icp-pairs' problems and our results, for scripts/bench_open3d.py
 #include <tbb/parallel_for.h>
@@ -22,6 +26,7 @@
 #include "hand/core/log.h"
 #include "hand/core/progress.h"
 #include "hand/io/mesh_io.h"
+#include "hand/io/volume_io.h"
 #include "hand/phantom/phantom.h"
 #include "hand/reg/register_pose.h"
 #include "hand/rig/rig.h"
@@ -170,14 +175,9 @@ int run_pairs(const Data& d, const fs::path* export_dir) {
   return 0;
 }
 
-int run_poses(const Data& d) {
-  std::vector<std::vector<reg::BoneRegistration>> result(d.poses.size());
-  Timer t;
-  tbb::parallel_for(std::size_t(0), d.poses.size(), [&](std::size_t p) {
-    result[p] = reg::register_pose(d.sk, d.neutral, d.posed[p]);
-  });
-  const double sec = t.seconds();
-  std::vector<double> rot, trans;
+// Rotation and translation errors of every bone in every pose against the truth.
+void all_errors(const Data& d, const std::vector<std::vector<reg::BoneRegistration>>& result,
+                std::vector<double>& rot, std::vector<double>& trans) {
   for (std::size_t p = 0; p < d.poses.size(); ++p)
     for (std::size_t b = 0; b < d.sk.bones.size(); ++b) {
       double r, tr;
@@ -186,16 +186,62 @@ int run_poses(const Data& d) {
       rot.push_back(r);
       trans.push_back(tr);
     }
+}
+
+int run_poses(const Data& d) {
+  std::vector<std::vector<reg::BoneRegistration>> result(d.poses.size());
+  Timer t;
+  tbb::parallel_for(std::size_t(0), d.poses.size(), [&](std::size_t p) {
+    result[p] = reg::register_pose(d.sk, d.neutral, d.posed[p]);
+  });
+  const double sec = t.seconds();
+  std::vector<double> rot, trans;
+  all_errors(d, result, rot, trans);
   bench::report("reg-12poses", std::to_string(rot.size()) + " bone poses (27 x 11)", sec,
                 fmt("rotation error median %.4f, max %.3f deg; translation median %.4f mm", median(rot),
                     *std::max_element(rot.begin(), rot.end()), median(trans)));
   return 0;
 }
 
+int run_image(const Data& d) {
+  const std::string dir = subject();
+  std::vector<int> ids;
+  for (const auto& b : d.sk.bones) ids.push_back(b.label);
+  Timer t;
+  const auto templates = reg::image_templates(io::read_volume(dir + "/mri/p00.nii.gz"),
+                                              io::read_volume(dir + "/truth/seg/p00-cancellous.nii.gz"), ids);
+  const double template_sec = t.seconds();
+  std::vector<std::vector<reg::BoneRegistration>> result(d.poses.size());
+  tbb::parallel_for(std::size_t(0), d.poses.size(), [&](std::size_t p) {
+    auto& r = result[p];
+    r.resize(d.sk.bones.size());
+    for (std::size_t b = 0; b < r.size(); ++b) {
+      r[b].present = true;
+      r[b].summary.icp.status = reg::IcpStatus::Converged;
+      r[b].transform = perturbed(d.truth.poses.at(d.poses[p]).at(d.sk.bones[b].name),
+                                 d.neutral[b].V.colwise().mean().transpose(), 1.5, 0.2,
+                                 5000u + static_cast<unsigned>(p * 64 + b));
+    }
+    reg::refine_pose(templates, io::read_volume(dir + "/mri/" + d.poses[p] + ".nii.gz"), r);
+  });
+  const double sec = t.seconds();
+  std::vector<double> rot, trans;
+  all_errors(d, result, rot, trans);
+  int accepted = 0;
+  for (const auto& pose : result)
+    for (const auto& r : pose) accepted += r.image.accepted;
+  bench::report("reg-image", std::to_string(rot.size()) + " bone poses (27 x 11), 2 threads", sec,
+                fmt("templates %.2f s; from 1.5 deg / 0.2 mm off: rotation error median %.4f, max %.3f deg; "
+                    "translation median %.4f mm",
+                    template_sec, median(rot), *std::max_element(rot.begin(), rot.end()), median(trans)) +
+                    ", " + std::to_string(accepted) + " accepted");
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
-  const char* cases[] = {"reg-12poses", "icp-pairs"};
+  const char* cases[] = {"reg-12poses", "icp-pairs", "reg-image"};
   if (argc < 2 || !std::strcmp(argv[1], "--list")) {
     for (const char* c : cases) std::printf("%s\n", c);
     return argc == 2 ? 0 : 1;
@@ -208,5 +254,6 @@ int main(int argc, char** argv) {
   }
   if (c == "reg-12poses") return run_poses(load());
   if (c == "icp-pairs") return run_pairs(load(), nullptr);
+  if (c == "reg-image") return run_image(load());
   return 1;
 }

@@ -29,6 +29,11 @@ struct ImageRefineOptions {
   double max_change_deg = 20.0;
   double max_change_mm = 3.0;
   int min_samples = 200;  ///< fewer region voxels than this: no refinement
+  /// refine_pose, second pass: neighbours whose refined motion differs from a bone's by at
+  /// most this (rotation, and displacement of its centroid) moved with it, and their voxels
+  /// near it join its region.
+  double together_deg = 2.0;
+  double together_mm = 0.3;
   /// Both scans are blurred by a Gaussian of this sigma first: trilinear interpolation of
   /// the pose scan then smooths far less than the signal already is, so the match is not
   /// pulled towards the voxel grid (on the phantom's fist at 0.5 mm voxels: median rotation
@@ -42,8 +47,11 @@ struct ImageTemplate {
   int label = 0;
   Eigen::Matrix3Xd points;     ///< 3 by #samples
   Eigen::VectorXd values;      ///< #samples
-  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-  double radius = 0;           ///< RMS distance of the points from the centroid (mm)
+  /// Per sample: 0 for the bone's own region; else the label of the other bone that the voxel
+  /// lies nearer to (left out, unless refine_with_image is told that bone moved with this one).
+  Eigen::VectorXi neighbour;
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();  ///< of the own samples
+  double radius = 0;           ///< RMS distance of the own samples from the centroid (mm)
 };
 
 /// Builds the templates of the given labels from the neutral scan (blurred by sigma_mm
@@ -63,6 +71,7 @@ struct ImageRefineSummary {
   /// at the start's scale, which is the RMS when no residual is an outlier.
   double residual_initial = 0, residual_final = 0;
   double change_deg = 0, change_mm = 0;  ///< result against the start
+  int neighbours = 0;     ///< other bones whose voxels were used too (with_neighbours)
   double seconds = 0;
 };
 
@@ -75,9 +84,12 @@ struct ImageRefineSummary {
 /// the moved centroid and a translation. Only the part of the pose scan the bone can reach
 /// is read (blurred by sigma_mm, like the template). Rejected (start returned, accepted = false) when
 /// the residual does not drop, or the result moved past the options' limits.
+/// with_neighbours: labels of other bones whose samples in the region are used too (bones
+/// that moved rigidly with this one: a block of carpals matched as one).
 Eigen::Isometry3d refine_with_image(const ImageTemplate& region, const Volume& pose_mri,
                                     const Eigen::Isometry3d& initial,
                                     const ImageRefineOptions& options = {},
-                                    ImageRefineSummary* summary = nullptr);
+                                    ImageRefineSummary* summary = nullptr,
+                                    const std::vector<int>& with_neighbours = {});
 
 }  // namespace hand::reg
