@@ -54,6 +54,11 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--max-cortex", co.max_cortex_mm, "--mode full: cortex kept within this of the cancellous, mm")
       ->capture_default_str();
+  app.add_option("--dark-cortex", co.dark_cortex_mm,
+                 "--mode full: and dark cortical voxels (below --dark-fraction x the bone's threshold) "
+                 "within this, mm")
+      ->capture_default_str();
+  app.add_option("--dark-fraction", co.dark_fraction, "--mode full: see --dark-cortex")->capture_default_str();
   return tool.run(argc, argv, [&] {
     if (mode != "cancellous" && mode != "full") throw CLI::ValidationError("--mode", "cancellous or full");
     o.solver = seg::parse_solver(solver);

@@ -203,7 +203,11 @@ Volume segment_full(const Volume& mri, const Volume& canc, const CorticalOptions
     }
   for (std::size_t v : band) {
     int b = basin[v];
-    if (!cortical[b] || dist[v] > o.max_cortex_mm) continue;
+    if (!cortical[b]) continue;
+    // Beyond max_cortex_mm only clearly dark voxels: the thick shaft cortex.
+    if (dist[v] > o.max_cortex_mm &&
+        !(dist[v] <= o.dark_cortex_mm && mri.data[v] < o.dark_fraction * threshold[static_cast<int>(near[v])]))
+      continue;
     if (std::find(touches[b].begin(), touches[b].end(), near[v]) == touches[b].end()) continue;
     full.data[v] = near[v];
     ++S.cortical_voxels;

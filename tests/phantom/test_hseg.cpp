@@ -1,6 +1,8 @@
 // hseg's accuracy on the 0.5 mm phantom (default noise and bias): the issue's targets.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+
 #include "hand/io/volume_io.h"
 #include "hand/mesh/voxelize.h"
 #include "hand/rig/skeleton.h"
@@ -80,8 +82,10 @@ TEST(HsegPhantom, AddingStrokesToAnUnderSegmentedBoneRaisesItsDice) {
 }
 
 TEST(HsegPhantom, FullBonesOfTheNeutralPose) {
-  // The issue asks for Dice >= 0.93 for every bone; measured: mean 0.937, worst 0.90 (small
-  // carpals), so this guards what is reached, and the gap stays open in the issue.
+  // The issue asks for Dice >= 0.93; as for the cancellous bones, every bone larger than 2000
+  // voxels is held to it. Measured: mean 0.958, worst such bone 0.942 (dist2); the pisiform
+  // (about 1000 voxels) 0.894. Before the dark shaft cortex (CorticalOptions::dark_cortex_mm):
+  // mean 0.937, ten bones below 0.93, worst 0.901 (mid5).
   rig::Skeleton s = rig::load_skeleton(at("skeleton.json"));
   Volume mri = io::read_volume(at("mri/p00.nii.gz"));
   Volume seeds = io::read_volume(at("seeds/p00.nii.gz"));
@@ -94,13 +98,15 @@ TEST(HsegPhantom, FullBonesOfTheNeutralPose) {
   for (const auto& b : s.bones) {
     float l = static_cast<float>(b.label);
     double d = mesh::dice(full, l, truth, l);
-    std::printf("p00 full %-10s Dice %.4f\n", b.name.c_str(), d);
+    const auto voxels = std::count(truth.data.begin(), truth.data.end(), l);
+    std::printf("p00 full %-10s Dice %.4f (%ld voxels)\n", b.name.c_str(), d, static_cast<long>(voxels));
+    if (voxels > 2000) EXPECT_GE(d, 0.93) << b.name;
     sum += d;
     if (d < worst) worst = d, worst_bone = b.name;
   }
   double mean = sum / s.bones.size();
   std::printf("full bones: mean Dice %.4f, worst %.4f (%s); %d basins, %.1f s\n", mean, worst, worst_bone.c_str(),
               cs.basins, cs.seconds);
-  EXPECT_GE(mean, 0.93);
+  EXPECT_GE(mean, 0.95);
   EXPECT_GE(worst, 0.88);
 }

@@ -11,6 +11,13 @@ namespace hand::seg {
 struct CorticalOptions {
   double band_mm = 2.5;        ///< the watershed runs within this of any cancellous voxel
   double max_cortex_mm = 1.2;  ///< cortex kept within this of its bone's cancellous region (measured best on the phantom)
+  /// ... and, farther out up to dark_cortex_mm, the voxels of a cortical basin darker than
+  /// dark_fraction times the bone's threshold: the shafts' cortex is thicker (1.2 mm plus the
+  /// partial-volume layer) than the ends'. On the 12-pose 0.5 mm demo phantom: mean full-bone
+  /// Dice 0.937 -> 0.958, worst bone above 2000 voxels 0.901 -> 0.942 (a plain cap of 1.4 or
+  /// 1.6 mm instead loses: 0.927, 0.915, as the bright tissue outside the ends joins).
+  double dark_cortex_mm = 1.5;
+  double dark_fraction = 0.6;
   double sigma_mm = 0.5;       ///< Gaussian smoothing before the gradient
   int levels = 256;            ///< quantisation of the gradient for the flooding queue
   int grow_passes = 2;         ///< passes of growing into dark voxels next to the bone
@@ -35,7 +42,8 @@ struct CorticalSummary {
 /// 4. Per bone b, Otsu's threshold T_b of the intensities of its band separates the dark shell
 ///    from the tissue around it. A basin is cortical for b when it touches b's cancellous
 ///    region and most of its voxels are below T_b; its voxels with n(v) = b and
-///    d(v) <= max_cortex_mm join b.
+///    d(v) <= max_cortex_mm join b, and those with d(v) <= dark_cortex_mm that are darker
+///    than dark_fraction T_b.
 /// 5. Partial-volume voxels of the shell's outer edge: band voxels below T_b next to b join
 ///    it (two passes), then a closing pass (a voxel with at least 4 of its 6 neighbours in b).
 Volume segment_full(const Volume& mri, const Volume& cancellous, const CorticalOptions& options = {},
