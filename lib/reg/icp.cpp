@@ -117,18 +117,11 @@ int select_inliers(const Eigen::VectorXd& D, const IcpOptions& o, std::vector<ch
   return count;
 }
 
-}  // namespace
-
-Eigen::Isometry3d icp(const Eigen::MatrixXd& S, const IcpTarget& target,
-                      const Eigen::Isometry3d& initial, const IcpOptions& o,
-                      IcpSummary* summary) {
+// ICP on one set of source points (icp() runs it on a subsample first, then on all).
+Eigen::Isometry3d icp_points(const Eigen::MatrixXd& S, const IcpTarget& target,
+                             const Eigen::Isometry3d& initial, const IcpOptions& o,
+                             IcpSummary* summary) {
   Timer timer;
-  if (S.cols() != 3) throw Error("ICP: source points must be #S by 3");
-  if (!S.allFinite()) throw Error("ICP: non-finite source points");
-  if (o.max_iterations < 0 || !(o.tolerance >= 0) || !(o.trim_fraction > 0 && o.trim_fraction <= 1) ||
-      !(o.max_distance_mm > 0) || !(o.mad_k > 0))
-    throw Error("ICP: invalid options (max_iterations >= 0, tolerance >= 0, trim_fraction in (0, 1], "
-                "max_distance_mm > 0, mad_k > 0)");
   const Eigen::MatrixXd& TV = target.vertices();
   const Eigen::MatrixXd& TN = target.normals();
   const int n = static_cast<int>(S.rows());
@@ -236,6 +229,40 @@ Eigen::Isometry3d icp(const Eigen::MatrixXd& S, const IcpTarget& target,
   sum.inlier_fraction = n > 0 ? static_cast<double>(m) / n : 0;
   sum.seconds = timer.seconds();
   if (summary) *summary = sum;
+  return T;
+}
+
+}  // namespace
+
+Eigen::Isometry3d icp(const Eigen::MatrixXd& S, const IcpTarget& target,
+                      const Eigen::Isometry3d& initial, const IcpOptions& o,
+                      IcpSummary* summary) {
+  Timer timer;
+  if (S.cols() != 3) throw Error("ICP: source points must be #S by 3");
+  if (!S.allFinite()) throw Error("ICP: non-finite source points");
+  if (o.max_iterations < 0 || !(o.tolerance >= 0) || !(o.trim_fraction > 0 && o.trim_fraction <= 1) ||
+      !(o.max_distance_mm > 0) || !(o.mad_k > 0) || o.coarse_points < 0)
+    throw Error("ICP: invalid options (max_iterations >= 0, tolerance >= 0, trim_fraction in (0, 1], "
+                "max_distance_mm > 0, mad_k > 0, coarse_points >= 0)");
+  IcpSummary fine;
+  Eigen::Isometry3d start = initial;
+  int coarse_iterations = 0;
+  if (o.coarse_points > 0 && S.rows() > 2 * static_cast<Eigen::Index>(o.coarse_points)) {
+    const Eigen::Index step = (S.rows() + o.coarse_points - 1) / o.coarse_points;
+    Eigen::MatrixXd sub((S.rows() + step - 1) / step, 3);
+    for (Eigen::Index i = 0, k = 0; i < S.rows(); i += step, ++k) sub.row(k) = S.row(i);
+    IcpSummary coarse;
+    const Eigen::Isometry3d T = icp_points(sub, target, initial, o, &coarse);
+    // A subsample without overlap says nothing: the full set decides from the start given.
+    if (coarse.status != IcpStatus::TooFewPairs) {
+      start = T;
+      coarse_iterations = coarse.iterations;
+    }
+  }
+  const Eigen::Isometry3d T = icp_points(S, target, start, o, &fine);
+  fine.iterations += coarse_iterations;
+  fine.seconds = timer.seconds();
+  if (summary) *summary = fine;
   return T;
 }
 

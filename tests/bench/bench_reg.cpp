@@ -127,6 +127,8 @@ int run_pairs(const Data& d, const fs::path* export_dir) {
     index << "[\n";
   }
   reg::IcpOptions o;
+  // $HAND_BENCH_ICP_COARSE: IcpOptions::coarse_points for an A/B run (0: no coarse stage).
+  if (const char* e = std::getenv("HAND_BENCH_ICP_COARSE")) o.coarse_points = std::atoi(e);
   int k = 0;
   Timer total;
   for (std::size_t p = 0; p < d.poses.size(); ++p)

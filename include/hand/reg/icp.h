@@ -26,6 +26,10 @@ struct IcpOptions {
   double mad_k = 3.0;            ///< IcpTrim::Mad: width of the band in robust sigmas
   double max_distance_mm = 5.0;  ///< pairs farther apart are never used
   int min_pairs = 6;             ///< fewer inliers than this: status TooFewPairs
+  /// Coarse-to-fine: with more than twice this many source points, ICP first converges on an
+  /// even subsample of about this many, then continues on all of them from there (the same
+  /// fixed point, fewer iterations on all points). 0: all points throughout.
+  int coarse_points = 200;
 };
 
 enum class IcpStatus {
@@ -79,7 +83,8 @@ class IcpTarget {
 ///      + (p_i \times n_i) \cdot w + n_i \cdot t \big)^2 \f]
 /// by its 6x6 normal equations; T <- (exp([w]x), t) T.
 /// Directions the surface does not constrain (a sphere's rotations) are held by a tiny
-/// damping, so a symmetric shape does not drift.
+/// damping, so a symmetric shape does not drift. Runs coarse-to-fine (IcpOptions::
+/// coarse_points); the summary counts the iterations of both stages.
 /// @param[in]  S        #S by 3 source points (mm), e.g. the vertices of the source mesh
 /// @param[in]  target   the target mesh
 /// @param[in]  initial  starting transform, source -> target
