@@ -108,6 +108,13 @@ int main(int argc, char** argv) {
   app.add_option("--image-sigma", image.sigma_mm,
                  "Gaussian blur of the scans before the refinement, mm (< 0: one voxel)")
       ->capture_default_str();
+  app.add_option("--image-inner", image.inner_mm,
+                 "Refinement region: voxels of the neutral cancellous label this far inside its boundary, mm")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  app.add_option("--image-outer", image.outer_mm, "Refinement region: and this far outside, mm")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   app.add_option("--smooth", smooth, "Laplacian smoothing levels of the full meshes written")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);

@@ -85,6 +85,15 @@ void refine_pose(const std::vector<ImageTemplate>& templates, const Volume& pose
       }
     }
     if (together.empty()) continue;
+    // Only when the neighbours add a good share of voxels (small bones packed among others):
+    // a few more voxels at a long bone's ends change nothing but the time.
+    Eigen::Index own = 0, added = 0;
+    for (Eigen::Index k = 0; k < t.neighbour.size(); ++k) {
+      const int l = t.neighbour[k];
+      own += !l;
+      added += l && std::find(together.begin(), together.end(), l) != together.end();
+    }
+    if (added < options.together_share * own) continue;
     ImageRefineSummary s;
     const Eigen::Isometry3d T = refine_with_image(t, pose_scan, first[b], options, &s, together);
     if (!s.accepted) continue;

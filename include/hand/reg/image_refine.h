@@ -34,6 +34,8 @@ struct ImageRefineOptions {
   /// near it join its region.
   double together_deg = 2.0;
   double together_mm = 0.3;
+  /// ... when their voxels add at least this share to the bone's own.
+  double together_share = 0.02;
   /// Both scans are blurred by a Gaussian of this sigma first: trilinear interpolation of
   /// the pose scan then smooths far less than the signal already is, so the match is not
   /// pulled towards the voxel grid (on the phantom's fist at 0.5 mm voxels: median rotation

@@ -37,7 +37,8 @@ std::vector<BoneRegistration> register_pose(const rig::Skeleton& skeleton,
 /// enough pairs) by refine_with_image() from its surface registration, and also from each of
 /// its RegisterSummary::alternatives: an alternative whose refined residual is below 0.8 times
 /// the chosen hypothesis's replaces it (summary.hypothesis then says so). Then, for each bone
-/// whose neighbours moved with it (ImageRefineOptions::together_deg / together_mm), once more
+/// whose neighbours moved with it (ImageRefineOptions::together_deg / together_mm /
+/// together_share), once more
 /// with their voxels near it too (image.neighbours says how many). templates: like
 /// skeleton.bones (image_templates() of the neutral scan and its labels); pose_scan: the
 /// pose's scan. A bone whose template is empty is left as it is.
