@@ -1,5 +1,7 @@
 #include "hand/reg/register_pose.h"
 
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 
 #include "hand/core/error.h"
@@ -46,9 +48,10 @@ void refine_pose(const std::vector<ImageTemplate>& templates, const Volume& pose
   };
   std::vector<Eigen::Isometry3d> icp(bones.size());
   for (std::size_t b = 0; b < bones.size(); ++b) icp[b] = bones[b].transform;
-  // Pass 1: every bone on its own region, from ICP's result and its alternatives.
-  for (std::size_t b = 0; b < bones.size(); ++b) {
-    if (!refinable(b)) continue;
+  // Pass 1: every bone on its own region, from ICP's result and its alternatives. Bones in
+  // parallel (TBB; nested in hreg's parallel poses, this evens out the last pose's load).
+  tbb::parallel_for(std::size_t(0), bones.size(), [&](std::size_t b) {
+    if (!refinable(b)) return;
     BoneRegistration& r = bones[b];
     r.image_tried = true;
     // The residual of the transform each refinement returns.
@@ -63,28 +66,32 @@ void refine_pose(const std::vector<ImageTemplate>& templates, const Volume& pose
         r.summary.hypothesis = c.hypothesis + " (chosen on the scans)";
       }
     }
-  }
+  });
   // Pass 2: a bone whose neighbours moved with it (within together_deg and together_mm after
   // pass 1) is refined again on its region together with theirs, the voxels between them
   // included: small bones packed in a block (the carpals) gain most.
   std::vector<Eigen::Isometry3d> first(bones.size());
-  for (std::size_t b = 0; b < bones.size(); ++b) first[b] = bones[b].transform;
+  std::vector<char> accepted(bones.size());
   for (std::size_t b = 0; b < bones.size(); ++b) {
-    if (!refinable(b) || !bones[b].image.accepted) continue;
+    first[b] = bones[b].transform;
+    accepted[b] = refinable(b) && bones[b].image.accepted;
+  }
+  tbb::parallel_for(std::size_t(0), bones.size(), [&](std::size_t b) {
+    if (!accepted[b]) return;
     const ImageTemplate& t = templates[b];
     std::vector<int> together;
     for (Eigen::Index k = 0; k < t.neighbour.size(); ++k) {
       const int l = t.neighbour[k];
       if (!l || std::find(together.begin(), together.end(), l) != together.end()) continue;
       for (std::size_t j = 0; j < bones.size(); ++j) {
-        if (j == b || templates[j].label != l || !refinable(j) || !bones[j].image.accepted) continue;
+        if (j == b || templates[j].label != l || !accepted[j]) continue;
         const Eigen::Isometry3d D = first[j].inverse() * first[b];
         if (Eigen::AngleAxisd(D.linear()).angle() * 180 / 3.14159265358979323846 <= options.together_deg &&
             (D * t.centroid - t.centroid).norm() <= options.together_mm)
           together.push_back(l);
       }
     }
-    if (together.empty()) continue;
+    if (together.empty()) return;
     // Only when the neighbours add a good share of voxels (small bones packed among others):
     // a few more voxels at a long bone's ends change nothing but the time.
     Eigen::Index own = 0, added = 0;
@@ -93,17 +100,17 @@ void refine_pose(const std::vector<ImageTemplate>& templates, const Volume& pose
       own += !l;
       added += l && std::find(together.begin(), together.end(), l) != together.end();
     }
-    if (added < options.together_share * own) continue;
+    if (added < options.together_share * own) return;
     ImageRefineSummary s;
     const Eigen::Isometry3d T = refine_with_image(t, pose_scan, first[b], options, &s, together);
-    if (!s.accepted) continue;
+    if (!s.accepted) return;
     // The change is reported from ICP's result, as for pass 1; the residuals are this pass's
     // (its larger region).
     s.change_deg = Eigen::AngleAxisd((T * icp[b].inverse()).linear()).angle() * 180 / 3.14159265358979323846;
     s.change_mm = (T * t.centroid - icp[b] * t.centroid).norm();
     bones[b].transform = T;
     bones[b].image = s;
-  }
+  });
 }
 
 }  // namespace hand::reg

@@ -51,7 +51,7 @@ Eigen::Isometry3d motion(double degrees, const Eigen::Vector3d& axis, const Eige
 // (partial volumes), times `bias`, plus Gaussian noise of sigma `noise`.
 Volume scan(const std::function<double(const Eigen::Vector3d&)>& value, double noise, unsigned seed,
             const std::function<double(const Eigen::Vector3d&)>& bias = nullptr) {
-  Volume v(Eigen::Vector3i(56, 36, 32), Eigen::Vector3d::Constant(0.5));
+  Volume v(Eigen::Vector3i(56, 50, 32), Eigen::Vector3d::Constant(0.5));
   v.origin = Eigen::Vector3d(-13.75, -8.75, -7.75);
   std::mt19937 rng(seed);
   std::normal_distribution<double> n(0, noise);
@@ -211,4 +211,49 @@ TEST(ImageRefine, RefinePoseRefinesEveryPlacedBone) {
   EXPECT_LT(errors(bones[0].transform, c.truth, t[0].centroid).deg, 0.06);
   EXPECT_FALSE(bones[1].image_tried);
   EXPECT_THROW(reg::refine_pose({t[0]}, pose, bones), Error);
+}
+
+// Two bones side by side (labels 7 and 8, 1.5 mm apart along the shaft): when both move alike, the second pass
+// adds the neighbour's voxels to each; when the neighbour moves otherwise, it does not.
+TEST(ImageRefine, SecondPassUsesNeighboursThatMovedAlike) {
+  auto other = [](const Eigen::Vector3d& p) {
+    return std::min(capsule(p, Eigen::Vector3d(-6, 7, 0), Eigen::Vector3d(2, 7, 0), 2.5),
+                    (p - Eigen::Vector3d(-2, 7, 3.3)).norm() - 1.6);
+  };
+  auto scene = [&](const Eigen::Isometry3d& A, const Eigen::Isometry3d& B) {
+    return [=](const Eigen::Vector3d& y) {
+      const Eigen::Vector3d p = A.inverse() * y, q = B.inverse() * y;
+      const double d = other(q);
+      if (d < 0) return d < -1.0 ? 1.0 : 0.15;
+      return tissue(p);
+    };
+  };
+  const Eigen::Isometry3d I = Eigen::Isometry3d::Identity();
+  const Volume neutral = scan(scene(I, I), 0.03, 1);
+  Volume labels = labels_of(neutral);
+  for (int k = 0; k < labels.dims.z(); ++k)
+    for (int j = 0; j < labels.dims.y(); ++j)
+      for (int i = 0; i < labels.dims.x(); ++i)
+        if (other(labels.world(i, j, k)) < -1.0) labels.at(i, j, k) = 8.f;
+  const auto t = reg::image_templates(neutral, labels, {7, 8});
+  ASSERT_GT((t[0].neighbour.array() == 8).count(), 0);  // voxels of 7's band nearer to 8
+  std::printf("own %ld, nearer 8: %ld\n", static_cast<long>((t[0].neighbour.array() == 0).count()),
+              static_cast<long>((t[0].neighbour.array() == 8).count()));
+  const Eigen::Isometry3d truth = motion(6, Eigen::Vector3d(0.2, 0.3, 1), Eigen::Vector3d(0.4, -0.3, 0.2));
+  for (const bool alike : {true, false}) {
+    const Eigen::Isometry3d B = alike ? truth : motion(15, Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0, 0, 1)) * truth;
+    const Volume pose = scan(scene(truth, B), 0.03, 2);
+    std::vector<reg::BoneRegistration> bones(2);
+    for (int b = 0; b < 2; ++b) {
+      bones[b].present = true;
+      bones[b].summary.icp.status = reg::IcpStatus::Converged;
+      bones[b].transform = motion(2, Eigen::Vector3d(1, 1, 0), Eigen::Vector3d(0.1, 0, 0)) * (b ? B : truth);
+    }
+    reg::refine_pose(t, pose, bones);
+    ASSERT_TRUE(bones[0].image.accepted) << bones[0].image.message;
+    std::printf("%s: 7 %.3f deg, 8 %.3f deg\n", alike ? "alike" : "apart", errors(bones[0].transform, truth, t[0].centroid).deg, errors(bones[1].transform, B, t[1].centroid).deg);
+    EXPECT_EQ(bones[0].image.neighbours, alike ? 1 : 0) << (alike ? "alike" : "apart");
+    EXPECT_LT(errors(bones[0].transform, truth, t[0].centroid).deg, 0.5) << (alike ? "alike" : "apart");
+    EXPECT_LT(errors(bones[1].transform, B, t[1].centroid).deg, 1.0) << (alike ? "alike" : "apart");
+  }
 }
