@@ -107,7 +107,8 @@ int main(int argc, char** argv) {
                "seg/p00-cancellous.nii.gz)");
   app.add_option("--image-sigma", image.sigma_mm,
                  "Gaussian blur of the scans before the refinement, mm (< 0: one voxel)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(CLI::Range(-1e9, 10.0));
   app.add_option("--image-inner", image.inner_mm,
                  "Refinement region: voxels of the neutral cancellous label this far inside its boundary, mm")
       ->capture_default_str()
@@ -226,6 +227,7 @@ int main(int argc, char** argv) {
           } else {
             const Volume scan = io::read_volume(f.string());
             reg::refine_pose(templates, scan, result[i], image);
+            reg::update_surface_figures(neutral, posed[i], result[i], o.icp);
           }
         }
         progress.advance();
@@ -243,6 +245,16 @@ int main(int argc, char** argv) {
       if (full[b].F.rows() > 0) out.poses["p00"][sk.bones[b].name] = rig::Rigid::Identity();
     for (std::size_t i = 0; i < poses.size(); ++i) {
       json pj = json::object();
+      int pose_tried = 0, pose_refined = 0;
+      std::string why;
+      for (const auto& r : result[i]) {
+        pose_tried += r.image_tried;
+        pose_refined += r.image_tried && r.image.accepted;
+        if (r.image_tried && why.empty()) why = r.image.message;
+      }
+      if (pose_tried > 0 && pose_refined == 0)
+        log::warn("hreg: " + poses[i] + ": no bone could be refined on its scan, surface ICP only (" + why +
+                  "; --verbose for every bone)");
       for (std::size_t b = 0; b < sk.bones.size(); ++b) {
         const std::string& name = sk.bones[b].name;
         const auto& r = result[i][b];

@@ -246,20 +246,22 @@ Eigen::Isometry3d icp(const Eigen::MatrixXd& S, const IcpTarget& target,
                 "max_distance_mm > 0, mad_k > 0, coarse_points >= 0)");
   IcpSummary fine;
   Eigen::Isometry3d start = initial;
+  IcpOptions fine_options = o;
   int coarse_iterations = 0;
-  if (o.coarse_points > 0 && S.rows() > 2 * static_cast<Eigen::Index>(o.coarse_points)) {
+  if (o.coarse_points > 0 && o.max_iterations > 0 && S.rows() > 2 * static_cast<Eigen::Index>(o.coarse_points)) {
     const Eigen::Index step = (S.rows() + o.coarse_points - 1) / o.coarse_points;
     Eigen::MatrixXd sub((S.rows() + step - 1) / step, 3);
     for (Eigen::Index i = 0, k = 0; i < S.rows(); i += step, ++k) sub.row(k) = S.row(i);
     IcpSummary coarse;
     const Eigen::Isometry3d T = icp_points(sub, target, initial, o, &coarse);
-    // A subsample without overlap says nothing: the full set decides from the start given.
-    if (coarse.status != IcpStatus::TooFewPairs) {
+    // Only a converged subsample is a start; one iteration budget for both stages.
+    if (coarse.status == IcpStatus::Converged && coarse.iterations < o.max_iterations) {
       start = T;
       coarse_iterations = coarse.iterations;
+      fine_options.max_iterations = o.max_iterations - coarse.iterations;
     }
   }
-  const Eigen::Isometry3d T = icp_points(S, target, start, o, &fine);
+  const Eigen::Isometry3d T = icp_points(S, target, start, fine_options, &fine);
   fine.iterations += coarse_iterations;
   fine.seconds = timer.seconds();
   if (summary) *summary = fine;

@@ -22,18 +22,22 @@ struct Box {
   bool empty() const { return lo.x() > hi.x(); }
 };
 
-// Trilinear value and world gradient of a volume at a world point; false outside the grid.
+// Trilinear value and world gradient of a volume at a world point; false outside the index
+// box [first, last] (default: the grid) or where the values are not finite.
 class Sampler {
  public:
-  explicit Sampler(const Volume& v) : v_(v) {
+  explicit Sampler(const Volume& v) : Sampler(v, Eigen::Vector3i::Zero(), v.dims - Eigen::Vector3i::Ones()) {}
+  Sampler(const Volume& v, const Eigen::Vector3i& first, const Eigen::Vector3i& last) : v_(v) {
     const Eigen::Matrix3d M = v.direction * v.spacing.asDiagonal();
     Minv_ = M.inverse();
     MinvT_ = Minv_.transpose();
-    top_ = (v.dims - Eigen::Vector3i::Ones()).cast<double>();
+    lo_ = first.cwiseMax(0).cast<double>();
+    top_ = last.cwiseMin(v.dims - Eigen::Vector3i::Ones()).cast<double>();
   }
   bool operator()(const Eigen::Vector3d& y, double& value, Eigen::Vector3d& grad) const {
     const Eigen::Vector3d u = Minv_ * (y - v_.origin);
-    if ((u.array() < 0).any() || (u.array() > top_.array()).any()) return false;
+    // Written so that a NaN coordinate fails too.
+    if (!((u.array() >= lo_.array()).all() && (u.array() <= top_.array()).all())) return false;
     int i0[3];
     double f[3];
     for (int a = 0; a < 3; ++a) {
@@ -57,13 +61,13 @@ class Sampler {
     const double dx00 = c100 - c000, dx10 = c110 - c010, dx01 = c101 - c001, dx11 = c111 - c011;
     g.x() = (1 - fz) * ((1 - fy) * dx00 + fy * dx10) + fz * ((1 - fy) * dx01 + fy * dx11);
     grad = MinvT_ * g;
-    return true;
+    return std::isfinite(value) && grad.allFinite();
   }
 
  private:
   const Volume& v_;
   Eigen::Matrix3d Minv_, MinvT_;
-  Eigen::Vector3d top_;
+  Eigen::Vector3d lo_, top_;
 };
 
 double median_abs(std::vector<double> v) {
@@ -129,8 +133,19 @@ double huber(double r, double delta) {
   return a <= delta ? 0.5 * r * r : delta * (a - 0.5 * delta);
 }
 
-// Robust RMS of the residuals in units of sd: sqrt(2 mean rho(r)) with Huber's rho at delta,
-// the map refitted by iteratively reweighted least squares (equals the RMS without outliers).
+// Mean Huber cost over all n template samples: those not in the scan (outside it, or at
+// non-finite voxels) are charged as residuals of 3 delta, so that no step gains by moving
+// samples out of view.
+double mean_cost(const std::vector<double>& r, Eigen::Index n, double delta) {
+  double c = 0;
+  for (double x : r) c += huber(x, delta);
+  c += static_cast<double>(n - static_cast<Eigen::Index>(r.size())) * huber(3 * delta, delta);
+  return c / static_cast<double>(std::max<Eigen::Index>(1, n));
+}
+
+// Robust RMS of the residuals in units of sd: sqrt(2 mean_cost) with Huber's rho at delta,
+// the map refitted by iteratively reweighted least squares (equals the RMS without outliers
+// and with every sample in view).
 double robust_rms(const ImageTemplate& t, Evaluation& e, double delta, double sd) {
   fit_map(t, e, nullptr);
   std::vector<double> w(e.index.size());
@@ -138,12 +153,13 @@ double robust_rms(const ImageTemplate& t, Evaluation& e, double delta, double sd
     for (std::size_t i = 0; i < w.size(); ++i) w[i] = std::abs(e.r[i]) <= delta ? 1.0 : delta / std::abs(e.r[i]);
     fit_map(t, e, &w);
   }
-  double c = 0;
-  for (double r : e.r) c += huber(r, delta);
-  return std::sqrt(2 * c / std::max<std::size_t>(1, e.r.size())) / sd;
+  return std::sqrt(2 * mean_cost(e.r, t.points.cols(), delta)) / sd;
 }
 
 double sigma_of(const Volume& v, const ImageRefineOptions& o) {
+  if (!std::isfinite(o.sigma_mm) || o.sigma_mm > 10)
+    throw Error("image refinement: sigma_mm must be finite and at most 10 mm (< 0: one voxel), not " +
+                std::to_string(o.sigma_mm));
   return o.sigma_mm < 0 ? v.spacing.minCoeff() : o.sigma_mm;
 }
 
@@ -196,7 +212,9 @@ std::vector<ImageTemplate> image_templates(const Volume& mri, const Volume& labe
       }
 
   std::vector<ImageTemplate> out(label_ids.size());
-  const double reach = o.outer_mm + o.neighbour_mm;
+  // A kept voxel lies up to outer_mm beyond the label's box, and whether another label is
+  // nearer needs labels up to outer_mm + neighbour_mm beyond that.
+  const double reach = 2 * o.outer_mm + o.neighbour_mm;
   for (std::size_t s = 0; s < label_ids.size(); ++s) {
     ImageTemplate& t = out[s];
     t.label = label_ids[s];
@@ -296,6 +314,10 @@ Eigen::Isometry3d refine_with_image(const ImageTemplate& region, const Volume& p
   Timer timer;
   ImageRefineSummary sum;
   sum.neighbours = static_cast<int>(with_neighbours.size());
+  if (region.values.size() != region.points.cols() ||
+      (region.neighbour.size() && region.neighbour.size() != region.points.cols()))
+    throw Error("refine_with_image: the region's points, values and neighbour labels differ in count");
+  if (!initial.matrix().allFinite()) throw Error("refine_with_image: non-finite start transform");
   // The samples used: the bone's own, and those of the neighbours named.
   ImageTemplate t;
   {
@@ -332,10 +354,11 @@ Eigen::Isometry3d refine_with_image(const ImageTemplate& region, const Volume& p
     return finish(initial);
   }
   // The pose scan near the bone: the moved template's box, grown by the farthest an accepted
-  // refinement may move a point.
+  // refinement may move a point, but by 6 mm at most (a bone that far off is not refined, it
+  // is lost); samples beyond the box count as out of view (mean_cost).
   double reach = 0;
   for (Eigen::Index k = 0; k < t.points.cols(); ++k) reach = std::max(reach, (t.points.col(k) - t.centroid).norm());
-  const double margin = std::min(o.max_change_mm + reach * o.max_change_deg / kDeg, 4.0) + 2 * pose.spacing.maxCoeff();
+  const double margin = std::min(o.max_change_mm + reach * o.max_change_deg / kDeg, 6.0) + 2 * pose.spacing.maxCoeff();
   Eigen::Vector3d blo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity()), bhi = -blo;
   for (Eigen::Index k = 0; k < t.points.cols(); ++k) {
     const Eigen::Vector3d u = pose.continuous_index(initial * t.points.col(k).eval());
@@ -345,15 +368,19 @@ Eigen::Isometry3d refine_with_image(const ImageTemplate& region, const Volume& p
   const Eigen::Vector3d mvox = (margin * pose.spacing.cwiseInverse());
   Eigen::Vector3i lo, hi;
   for (int a = 0; a < 3; ++a) {
-    lo[a] = static_cast<int>(std::floor(std::max(blo[a] - mvox[a], -1.0)));
-    hi[a] = static_cast<int>(std::ceil(std::min(bhi[a] + mvox[a], double(pose.dims[a]))));
+    lo[a] = static_cast<int>(std::floor(std::clamp(blo[a] - mvox[a], -1.0, double(pose.dims[a]))));
+    hi[a] = static_cast<int>(std::ceil(std::clamp(bhi[a] + mvox[a], -1.0, double(pose.dims[a]))));
   }
   if ((lo.array() > hi.array()).any() || (hi.array() < 0).any() || (lo.array() >= pose.dims.array()).any()) {
     sum.message = "the moved region lies outside the pose scan";
     return finish(initial);
   }
-  const Volume crop = blurred_crop(pose, lo.cwiseMax(0), hi.cwiseMin(pose.dims - Eigen::Vector3i::Ones()), sigma_of(pose, o));
-  const Sampler S(crop);
+  lo = lo.cwiseMax(0);
+  hi = hi.cwiseMin(pose.dims - Eigen::Vector3i::Ones());
+  Eigen::Vector3i first;
+  const Volume crop = blurred_crop(pose, lo, hi, sigma_of(pose, o), &first);
+  // Only the box asked for: the crop's padding holds a blur clamped at the crop's edge.
+  const Sampler S(crop, lo - first, hi - first);
   Evaluation e;
   sample(t, S, initial, e);
   if (static_cast<int>(e.index.size()) < o.min_samples) {
@@ -364,7 +391,7 @@ Eigen::Isometry3d refine_with_image(const ImageTemplate& region, const Volume& p
     double m = 0, m2 = 0;
     for (double v : e.J) m += v, m2 += v * v;
     m /= e.J.size();
-    if (!(std::sqrt(std::max(0.0, m2 / e.J.size() - m * m)) > 1e-6 * std::max(sd, std::abs(m)))) {
+    if (!(m2 / e.J.size() - m * m > 1e-12 * std::max(sd * sd, m * m))) {
       sum.message = "the pose scan has no contrast around the bone";
       return finish(initial);
     }
@@ -393,11 +420,9 @@ Eigen::Isometry3d refine_with_image(const ImageTemplate& region, const Volume& p
     w.resize(e.r.size());
     for (std::size_t i = 0; i < w.size(); ++i) w[i] = a[i] <= delta ? 1.0 : delta / a[i];
     fit_map(t, e, &w);
-    auto cost = [&](const Evaluation& x) {
-      double c = 0;
-      for (double r : x.r) c += huber(r, delta);
-      return c / std::max<std::size_t>(1, x.r.size());
-    };
+    // The weights of the refitted residuals, which the gradient below uses.
+    for (std::size_t i = 0; i < a.size(); ++i) a[i] = std::abs(e.r[i]);
+    auto cost = [&](const Evaluation& x) { return mean_cost(x.r, t.points.cols(), delta); };
     const double c0 = cost(e);
     // Gauss-Newton normal equations in (w rotation about the moved centroid, t).
     const Eigen::Vector3d c = T * t.centroid;
@@ -458,8 +483,8 @@ Eigen::Isometry3d refine_with_image(const ImageTemplate& region, const Volume& p
                   " mm from the surface registration: rejected";
     return finish(initial);
   }
-  if (!(sum.residual_final <= sum.residual_initial)) {
-    sum.message = "the intensity residual did not drop: rejected";
+  if (!(sum.residual_final < sum.residual_initial)) {
+    sum.message = it == 0 ? "no descent from the start: kept" : "the intensity residual did not drop: rejected";
     return finish(initial);
   }
   sum.accepted = true;

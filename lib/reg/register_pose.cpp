@@ -1,6 +1,7 @@
 #include "hand/reg/register_pose.h"
 
 #include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
 
@@ -46,10 +47,13 @@ void refine_pose(const std::vector<ImageTemplate>& templates, const Volume& pose
     const BoneRegistration& r = bones[b];
     return r.present && r.summary.icp.status != IcpStatus::TooFewPairs && templates[b].points.cols() > 0;
   };
-  std::vector<Eigen::Isometry3d> icp(bones.size());
-  for (std::size_t b = 0; b < bones.size(); ++b) icp[b] = bones[b].transform;
+  // Where the kept refinement of each bone started: ICP's result or the alternative chosen.
+  std::vector<Eigen::Isometry3d> start(bones.size());
+  for (std::size_t b = 0; b < bones.size(); ++b) start[b] = bones[b].transform;
   // Pass 1: every bone on its own region, from ICP's result and its alternatives. Bones in
   // parallel (TBB; nested in hreg's parallel poses, this evens out the last pose's load).
+  // isolate: a thread waiting here must not pick up another of hreg's poses (and its scan).
+  tbb::this_task_arena::isolate([&] {
   tbb::parallel_for(std::size_t(0), bones.size(), [&](std::size_t b) {
     if (!refinable(b)) return;
     BoneRegistration& r = bones[b];
@@ -64,8 +68,10 @@ void refine_pose(const std::vector<ImageTemplate>& templates, const Volume& pose
         r.transform = T;
         r.image = s;
         r.summary.hypothesis = c.hypothesis + " (chosen on the scans)";
+        start[b] = c.transform;
       }
     }
+  });
   });
   // Pass 2: a bone whose neighbours moved with it (within together_deg and together_mm after
   // pass 1) is refined again on its region together with theirs, the voxels between them
@@ -76,6 +82,7 @@ void refine_pose(const std::vector<ImageTemplate>& templates, const Volume& pose
     first[b] = bones[b].transform;
     accepted[b] = refinable(b) && bones[b].image.accepted;
   }
+  tbb::this_task_arena::isolate([&] {
   tbb::parallel_for(std::size_t(0), bones.size(), [&](std::size_t b) {
     if (!accepted[b]) return;
     const ImageTemplate& t = templates[b];
@@ -104,13 +111,37 @@ void refine_pose(const std::vector<ImageTemplate>& templates, const Volume& pose
     ImageRefineSummary s;
     const Eigen::Isometry3d T = refine_with_image(t, pose_scan, first[b], options, &s, together);
     if (!s.accepted) return;
-    // The change is reported from ICP's result, as for pass 1; the residuals are this pass's
-    // (its larger region).
-    s.change_deg = Eigen::AngleAxisd((T * icp[b].inverse()).linear()).angle() * 180 / 3.14159265358979323846;
-    s.change_mm = (T * t.centroid - icp[b] * t.centroid).norm();
+    // The change is measured, limited and reported from where pass 1 started, as for a bone
+    // that pass 2 leaves alone; the residuals are this pass's (its larger region).
+    s.change_deg = Eigen::AngleAxisd((T * start[b].inverse()).linear()).angle() * 180 / 3.14159265358979323846;
+    s.change_mm = (T * t.centroid - start[b] * t.centroid).norm();
+    if (s.change_deg > options.max_change_deg || s.change_mm > options.max_change_mm) return;
     bones[b].transform = T;
     bones[b].image = s;
   });
+  });
+}
+
+void update_surface_figures(const std::vector<TriMesh>& neutral, const std::vector<TriMesh>& posed,
+                            std::vector<BoneRegistration>& bones, const IcpOptions& options) {
+  if (neutral.size() != bones.size() || posed.size() != bones.size())
+    throw Error("update_surface_figures: " + std::to_string(neutral.size()) + " neutral and " +
+                std::to_string(posed.size()) + " posed meshes for " + std::to_string(bones.size()) + " bones");
+  IcpOptions o = options;
+  o.max_iterations = 0;  // evaluate at the transform, do not move it
+  o.coarse_points = 0;
+  for (std::size_t b = 0; b < bones.size(); ++b) {
+    BoneRegistration& r = bones[b];
+    if (!r.present || !r.image_tried || !r.image.accepted) continue;
+    IcpSummary e;
+    icp(neutral[b].V, IcpTarget(posed[b].V, posed[b].F), r.transform, o, &e);
+    r.summary.icp.rms_mm = e.rms_mm;
+    r.summary.icp.inlier_fraction = e.inlier_fraction;
+    if (e.status == IcpStatus::TooFewPairs) {
+      r.summary.icp.status = IcpStatus::TooFewPairs;
+      r.summary.icp.message = e.message;
+    }
+  }
 }
 
 }  // namespace hand::reg

@@ -10,21 +10,22 @@ for p in p00 p01 p02; do
   "$BIN/hsurf" --subject "$W" --pose "$p" --quiet > /dev/null 2>&1 || fail "hsurf $p"
 done
 
-# errors FILE MEDIAN MAX: rotation errors against the truth (degrees) within bounds. At the
+# errors FILE MEDIAN [MAX]: rotation errors against the truth (degrees) within bounds. At the
 # fixture's 0.8 mm voxels the segmentation is coarser than at the paper's 0.5 mm.
 errors() {
   CHECKS=$((CHECKS + 1))
-  python3 - "$1" "$S/truth/transforms.json" "$2" "$3" <<'PY' || fail "$1: rotation errors out of bounds"
+  python3 - "$1" "$S/truth/transforms.json" "$2" "${3:-}" <<'PY' || fail "$1: rotation errors out of bounds"
 import json, math, statistics, sys
 reg, tru = (json.load(open(f))["poses"] for f in sys.argv[1:3])
-med_max, max_max = float(sys.argv[3]), float(sys.argv[4])
+med_max = float(sys.argv[3])
+max_max = float(sys.argv[4]) if sys.argv[4] else None
 e = []
 for pose in ("p01", "p02"):
     for b, t in tru[pose].items():
         d = abs(sum(x * y for x, y in zip(reg[pose][b]["rotation"], t["rotation"])))
         e.append(math.degrees(2 * math.acos(min(1.0, d))))
 print(f"{sys.argv[1]}: {len(e)} bone poses, rotation error median {statistics.median(e):.3f}, max {max(e):.3f} deg")
-assert len(e) == 54 and statistics.median(e) <= med_max and max(e) <= max_max
+assert len(e) == 54 and statistics.median(e) <= med_max and (max_max is None or max(e) <= max_max)
 PY
 }
 
@@ -41,7 +42,7 @@ assert s["image_refined"] >= 50, s
 PY
 
 expect 0 "surface ICP only" -- "$BIN/hreg" --subject "$W" --no-image
-errors "$W/reg/transforms.json" 2.5 180  # measured: median 1.9°, a 179° flip of mid5
+errors "$W/reg/transforms.json" 2.5  # measured: median 1.9°, and a 179° flip of mid5 (no max bound)
 
 mv "$W/seg/p00-cancellous.nii.gz" p00-cancellous.nii.gz
 expect 0 "surface ICP only" -- "$BIN/hreg" --subject "$W"

@@ -26,9 +26,11 @@ struct IcpOptions {
   double mad_k = 3.0;            ///< IcpTrim::Mad: width of the band in robust sigmas
   double max_distance_mm = 5.0;  ///< pairs farther apart are never used
   int min_pairs = 6;             ///< fewer inliers than this: status TooFewPairs
-  /// Coarse-to-fine: with more than twice this many source points, ICP first converges on an
-  /// even subsample of about this many, then continues on all of them from there (the same
-  /// fixed point, fewer iterations on all points). 0: all points throughout.
+  /// Coarse-to-fine: with more than twice this many source points, ICP first runs on an even
+  /// subsample of about this many and, if that converged, continues on all of them from its
+  /// result (fewer iterations on all points; max_iterations is shared by both stages). The
+  /// result can differ from an all-points run within the surface's own ambiguity (a sphere's
+  /// rotation). 0: all points throughout.
   int coarse_points = 200;
 };
 

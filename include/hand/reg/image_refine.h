@@ -72,7 +72,9 @@ struct ImageRefineSummary {
   /// template's standard deviation (0: perfect match): sqrt(2 mean rho(r)) with Huber's rho
   /// at the start's scale, which is the RMS when no residual is an outlier.
   double residual_initial = 0, residual_final = 0;
-  double change_deg = 0, change_mm = 0;  ///< result against the start
+  /// Result against the start (refine_pose: against the start of the refinement kept, ICP's
+  /// result or the alternative chosen, also after its second pass).
+  double change_deg = 0, change_mm = 0;
   int neighbours = 0;     ///< other bones whose voxels were used too (with_neighbours)
   double seconds = 0;
 };

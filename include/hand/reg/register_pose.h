@@ -46,4 +46,11 @@ std::vector<BoneRegistration> register_pose(const rig::Skeleton& skeleton,
 void refine_pose(const std::vector<ImageTemplate>& templates, const Volume& pose_scan,
                  std::vector<BoneRegistration>& bones, const ImageRefineOptions& options = {});
 
+/// The surface figures (IcpSummary rms_mm and inlier_fraction; status TooFewPairs when the
+/// pairs are gone) of every bone that refine_pose moved, evaluated at its transform as ICP
+/// measures them, so that they describe the transform written (refined, or from another
+/// hypothesis) and not the ICP result it replaced. Meshes as for register_pose.
+void update_surface_figures(const std::vector<TriMesh>& neutral, const std::vector<TriMesh>& posed,
+                            std::vector<BoneRegistration>& bones, const IcpOptions& options = {});
+
 }  // namespace hand::reg

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <functional>
+#include <limits>
 #include <random>
 
 #include "hand/core/error.h"
@@ -166,7 +167,7 @@ TEST(ImageRefine, ToleratesAForeignStructureInTheBand) {
   reg::ImageRefineSummary s;
   const Errors e = refine(c, pose, "foreign structure", s);
   EXPECT_TRUE(s.accepted) << s.message;
-  // Measured: 0.35° / 0.002 mm.
+  // Measured: 0.17° / 0.002 mm.
   EXPECT_LT(e.deg, 0.7);
   EXPECT_LT(e.mm, 0.05);
 }
@@ -256,4 +257,44 @@ TEST(ImageRefine, SecondPassUsesNeighboursThatMovedAlike) {
     EXPECT_LT(errors(bones[0].transform, truth, t[0].centroid).deg, 0.5) << (alike ? "alike" : "apart");
     EXPECT_LT(errors(bones[1].transform, B, t[1].centroid).deg, 1.0) << (alike ? "alike" : "apart");
   }
+}
+
+// NaN voxels in the pose scan (a corrupt or masked scan) are left out, not fatal to the bone.
+TEST(ImageRefine, SkipsNonFiniteVoxelsOfThePoseScan) {
+  const Case c = make_case(0);
+  Volume pose = scan([&](const Eigen::Vector3d& y) { return tissue(c.truth.inverse() * y); }, 0, 2);
+  // One voxel in 10,000; the blur spreads each over its kernel (7³ voxels): 3% of the scan.
+  for (std::size_t i = 0; i < pose.data.size(); i += 9973) pose.data[i] = std::numeric_limits<float>::quiet_NaN();
+  reg::ImageRefineSummary s;
+  const Errors e = refine(c, pose, "NaN voxels", s);
+  EXPECT_TRUE(s.accepted) << s.message;
+  EXPECT_LT(e.deg, 0.1);  // measured: 0.042° (0.026° without the NaNs)
+  EXPECT_LT(e.mm, 0.01);
+}
+
+// The same recovery on scans whose voxel axes are tilted against the world (oblique sform).
+TEST(ImageRefine, RecoversAKnownMotionOnObliqueGrids) {
+  Case c = make_case(0);
+  const Eigen::Matrix3d tilt = Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 0.5).normalized()).toRotationMatrix();
+  auto oblique = [&](const std::function<double(const Eigen::Vector3d&)>& f, unsigned seed) {
+    // Rendered on a grid tilted about the scene's centre, noise-free.
+    Volume v = scan([&](const Eigen::Vector3d& x) { return f(tilt * x); }, 0, seed);
+    v.direction = tilt;
+    v.origin = tilt * v.origin;
+    return v;
+  };
+  c.neutral = oblique(tissue, 1);
+  Volume labels = c.neutral;
+  labels.kind = VoxelKind::Label;
+  for (int k = 0; k < labels.dims.z(); ++k)
+    for (int j = 0; j < labels.dims.y(); ++j)
+      for (int i = 0; i < labels.dims.x(); ++i) labels.at(i, j, k) = bone(labels.world(i, j, k)) < -1.0 ? 7.f : 0.f;
+  c.labels = labels;
+  const Volume pose = oblique([&](const Eigen::Vector3d& y) { return tissue(c.truth.inverse() * y); }, 2);
+  reg::ImageRefineSummary s;
+  const Errors e = refine(c, pose, "oblique grids", s);
+  EXPECT_TRUE(s.accepted) << s.message;
+  // Measured: 0.076° / 0.0009 mm (0.026° on the straight grid).
+  EXPECT_LT(e.deg, 0.15);
+  EXPECT_LT(e.mm, 0.005);
 }
