@@ -47,7 +47,8 @@ json figures(const reg::BoneRegistration& r, bool failed) {
     j["image"] = {{"accepted", m.accepted},         {"residual_initial", m.residual_initial},
                   {"residual_final", m.residual_final}, {"change_deg", m.change_deg},
                   {"change_mm", m.change_mm},       {"iterations", m.iterations},
-                  {"samples", m.samples},           {"neighbours", m.neighbours}};
+                  {"samples", m.samples},           {"neighbours", m.neighbours},
+                  {"sigma_deg", m.sigma_deg},       {"sigma_mm", m.sigma_mm}};
     if (!m.message.empty()) j["image"]["message"] = m.message;
   }
   return j;
@@ -109,6 +110,14 @@ int main(int argc, char** argv) {
                  "Gaussian blur of the scans before the refinement, mm (< 0: one voxel)")
       ->capture_default_str()
       ->check(CLI::Range(-1e9, 10.0));
+  app.add_option("--image-max-sigma", image.max_sigma_deg,
+                 "A refined rotation less sure than this (degrees, one sigma) is used only when the start "
+                 "lies more than --image-significance sigmas from it")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  app.add_option("--image-significance", image.significance, "See --image-max-sigma")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
   app.add_option("--image-inner", image.inner_mm,
                  "Refinement region: voxels of the neutral cancellous label this far inside its boundary, mm")
       ->capture_default_str()

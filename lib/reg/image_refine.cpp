@@ -1,6 +1,7 @@
 #include "hand/reg/image_refine.h"
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
@@ -475,6 +476,41 @@ Eigen::Isometry3d refine_with_image(const ImageTemplate& region, const Volume& p
   sum.iterations = it;
   sum.samples = static_cast<int>(e.index.size());
   sum.residual_final = robust_rms(t, e, delta_ref, sd);
+  // Uncertainty of the result: Cov = kappa s² H⁻¹ (Gauss-Newton at the result, Huber weights),
+  // with kappa = (2 sqrt(pi) sigma)³ / (hx hy hz), the sum of the correlations between
+  // neighbouring samples that the blur of white noise leaves (both scans are blurred alike).
+  {
+    std::vector<double> a(e.r.size());
+    for (std::size_t i = 0; i < a.size(); ++i) a[i] = std::abs(e.r[i]);
+    const double delta = std::max(1.345 * 1.4826 * median_abs(a), 1e-12 * sd);
+    const Eigen::Vector3d c = T * t.centroid;
+    Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
+    double ss = 0, ws = 0;
+    for (std::size_t i = 0; i < e.index.size(); ++i) {
+      const double wi = a[i] <= delta ? 1.0 : delta / a[i];
+      const Eigen::Vector3d gy = basis(t, e.index[i], 1.0).head<4>().dot(e.map.head<4>()) * e.G[i];
+      Eigen::Matrix<double, 6, 1> row;
+      row.head<3>() = (e.Y[i] - c).cross(gy);
+      row.tail<3>() = gy;
+      H.noalias() += wi * row * row.transpose();
+      ss += wi * e.r[i] * e.r[i];
+      ws += wi;
+    }
+    const double sigma = sigma_of(pose, o);
+    const double kappa = std::max(1.0, std::pow(2 * std::sqrt(3.14159265358979323846) * sigma, 3) / pose.spacing.prod());
+    const double s2 = ss / std::max(1.0, ws - 6);
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(H);
+    if (es.info() == Eigen::Success && es.eigenvalues().minCoeff() > 0) {
+      const Eigen::Matrix<double, 6, 6> C = kappa * s2 * es.eigenvectors() *
+                                            es.eigenvalues().cwiseInverse().asDiagonal() *
+                                            es.eigenvectors().transpose();
+      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> rw(C.topLeftCorner<3, 3>()), tw(C.bottomRightCorner<3, 3>());
+      sum.sigma_deg = std::sqrt(std::max(0.0, rw.eigenvalues().maxCoeff())) * kDeg;
+      sum.sigma_mm = std::sqrt(std::max(0.0, tw.eigenvalues().maxCoeff()));
+    } else {
+      sum.sigma_deg = sum.sigma_mm = std::numeric_limits<double>::infinity();
+    }
+  }
   const Eigen::Isometry3d D = T * initial.inverse();
   sum.change_deg = Eigen::AngleAxisd(D.linear()).angle() * kDeg;
   sum.change_mm = (T * t.centroid - initial * t.centroid).norm();
@@ -485,6 +521,13 @@ Eigen::Isometry3d refine_with_image(const ImageTemplate& region, const Volume& p
   }
   if (!(sum.residual_final < sum.residual_initial)) {
     sum.message = it == 0 ? "no descent from the start: kept" : "the intensity residual did not drop: rejected";
+    return finish(initial);
+  }
+  // Uncertain results are used only where the start is clearly worse: farther from the result
+  // than significance sigmas (a start the scan contradicts).
+  if (!(sum.sigma_deg <= o.max_sigma_deg) && !(sum.change_deg > o.significance * sum.sigma_deg)) {
+    sum.too_uncertain = true;
+    sum.message = "too uncertain (rotation sigma " + std::to_string(sum.sigma_deg) + " deg): start kept";
     return finish(initial);
   }
   sum.accepted = true;

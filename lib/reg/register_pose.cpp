@@ -58,13 +58,16 @@ void refine_pose(const std::vector<ImageTemplate>& templates, const Volume& pose
     if (!refinable(b)) return;
     BoneRegistration& r = bones[b];
     r.image_tried = true;
-    // The residual of the transform each refinement returns.
-    auto residual = [](const ImageRefineSummary& s) { return s.accepted ? s.residual_final : s.residual_initial; };
+    // The residual of the best match near a hypothesis: where the refinement got to, also
+    // when that was too uncertain to use as the transform (a flip is told apart all the same).
+    auto residual = [](const ImageRefineSummary& s) {
+      return s.accepted || s.too_uncertain ? s.residual_final : s.residual_initial;
+    };
     r.transform = refine_with_image(templates[b], pose_scan, r.transform, options, &r.image);
     for (const RegisterCandidate& c : r.summary.alternatives) {
       ImageRefineSummary s;
       const Eigen::Isometry3d T = refine_with_image(templates[b], pose_scan, c.transform, options, &s);
-      if (s.accepted && s.residual_final < 0.8 * residual(r.image)) {
+      if ((s.accepted || s.too_uncertain) && s.residual_final < 0.8 * residual(r.image)) {
         r.transform = T;
         r.image = s;
         r.summary.hypothesis = c.hypothesis + " (chosen on the scans)";
@@ -132,7 +135,7 @@ void update_surface_figures(const std::vector<TriMesh>& neutral, const std::vect
   o.coarse_points = 0;
   for (std::size_t b = 0; b < bones.size(); ++b) {
     BoneRegistration& r = bones[b];
-    if (!r.present || !r.image_tried || !r.image.accepted) continue;
+    if (!r.present || !r.image_tried) continue;
     IcpSummary e;
     icp(neutral[b].V, IcpTarget(posed[b].V, posed[b].F), r.transform, o, &e);
     r.summary.icp.rms_mm = e.rms_mm;

@@ -205,6 +205,14 @@ int run_poses(const Data& d) {
   return 0;
 }
 
+// $HAND_BENCH_IMAGE_MAX_SIGMA, $HAND_BENCH_IMAGE_SIGNIFICANCE: the acceptance rule, for A/B runs.
+reg::ImageRefineOptions image_options() {
+  reg::ImageRefineOptions o;
+  if (const char* e = std::getenv("HAND_BENCH_IMAGE_MAX_SIGMA")) o.max_sigma_deg = std::atof(e);
+  if (const char* e = std::getenv("HAND_BENCH_IMAGE_SIGNIFICANCE")) o.significance = std::atof(e);
+  return o;
+}
+
 int run_image(const Data& d) {
   const std::string dir = subject();
   std::vector<int> ids;
@@ -224,7 +232,7 @@ int run_image(const Data& d) {
                                  d.neutral[b].V.colwise().mean().transpose(), 1.5, 0.2,
                                  5000u + static_cast<unsigned>(p * 64 + b));
     }
-    reg::refine_pose(templates, io::read_volume(dir + "/mri/" + d.poses[p] + ".nii.gz"), r);
+    reg::refine_pose(templates, io::read_volume(dir + "/mri/" + d.poses[p] + ".nii.gz"), r, image_options());
   });
   const double sec = t.seconds();
   std::vector<double> rot, trans;
@@ -232,6 +240,15 @@ int run_image(const Data& d) {
   int accepted = 0;
   for (const auto& pose : result)
     for (const auto& r : pose) accepted += r.image.accepted;
+  // $HAND_BENCH_VERBOSE: the bone poses worse than 1 degree, to stderr.
+  if (std::getenv("HAND_BENCH_VERBOSE"))
+    for (std::size_t p = 0, k = 0; p < d.poses.size(); ++p)
+      for (std::size_t b = 0; b < d.sk.bones.size(); ++b, ++k)
+        if (rot[k] > 1)
+          std::fprintf(stderr, "%s/%s: %.2f deg, %d voxels, residual %.3f -> %.3f, sigma %.2f deg %s\n",
+                       d.poses[p].c_str(), d.sk.bones[b].name.c_str(), rot[k], result[p][b].image.samples,
+                       result[p][b].image.residual_initial, result[p][b].image.residual_final,
+                       result[p][b].image.sigma_deg, result[p][b].image.message.c_str());
   bench::report("reg-image", std::to_string(rot.size()) + " bone poses (27 x 11), 2 threads", sec,
                 fmt("templates %.2f s; from 1.5 deg / 0.2 mm off: rotation error median %.4f, max %.3f deg; "
                     "translation median %.4f mm",

@@ -31,7 +31,7 @@ PY
 
 expect 0 "refined on the scans" -- "$BIN/hreg" --subject "$W" --summary refined.json
 cp "$W/reg/transforms.json" refined.json.transforms
-errors refined.json.transforms 0.6 6.0   # measured: median 0.42°, max 3.9° (dist5)
+errors refined.json.transforms 0.6 6.5   # measured: median 0.42°, max 5.7° (uncertain bones keep ICP's)
 CHECKS=$((CHECKS + 1))
 python3 - "$W/reg/transforms.json" refined.json <<'PY' || fail "refinement figures missing or too few bones refined"
 import json, sys

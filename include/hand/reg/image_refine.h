@@ -29,6 +29,16 @@ struct ImageRefineOptions {
   double max_change_deg = 20.0;
   double max_change_mm = 3.0;
   int min_samples = 200;  ///< fewer region voxels than this: no refinement
+  /// A result whose rotation is less sure than this (ImageRefineSummary::sigma_deg) is used
+  /// only when the start lies more than `significance` sigmas from it: small bones at coarse
+  /// voxels (carpals of 300-900 voxels at 1 mm) hold too little to pin their rotation, and
+  /// the noise pulls them degrees away from a good start, but a start 10-17° off (surface ICP
+  /// on the 0.8 mm fixture's distal phalanges) is still put right. Measured (rotation error
+  /// median / max): 0.8 mm fixture from ICP 1.9° / 179°: no gate 0.42° / 3.9°, this default
+  /// 0.42° / 5.7°, (1°, 3) 0.70° / 5.7°; 1 mm bench from 1.5° everywhere: no gate 0.59° /
+  /// 6.7°, this default 0.71° / 4.3°, (1°, 3) 1.5° / 2.4°. At 0.5 mm every bone is below 1°.
+  double max_sigma_deg = 2.0;
+  double significance = 3.0;
   /// refine_pose, second pass: neighbours whose refined motion differs from a bone's by at
   /// most this (rotation, and displacement of its centroid) moved with it, and their voxels
   /// near it join its region.
@@ -65,6 +75,9 @@ std::vector<ImageTemplate> image_templates(const Volume& neutral_mri, const Volu
 
 struct ImageRefineSummary {
   bool accepted = false;  ///< false: the start is returned (see message)
+  /// Rejected only for max_sigma_deg: residual_final is still that of the match found (which
+  /// refine_pose uses to choose between hypotheses far apart, such as flips).
+  bool too_uncertain = false;
   std::string message;
   int iterations = 0;
   int samples = 0;        ///< region voxels that fell inside the pose scan
@@ -76,6 +89,13 @@ struct ImageRefineSummary {
   /// result or the alternative chosen, also after its second pass).
   double change_deg = 0, change_mm = 0;
   int neighbours = 0;     ///< other bones whose voxels were used too (with_neighbours)
+  /// Standard deviation of the result along its least sure rotation axis (degrees) and
+  /// translation direction (mm): kappa s² H⁻¹ from the Gauss-Newton Hessian H, the residual
+  /// variance s² and the correlation of blurred noise kappa = (2 sqrt(pi) sigma)³ / voxel.
+  /// Conservative where the residual is mostly model misfit rather than noise (a test case:
+  /// 0.36° reported, 0.06° actual); on the phantom at 1 mm it flags the carpals (2-4°) that
+  /// drift 3-6° from a 1.5° start.
+  double sigma_deg = 0, sigma_mm = 0;
   double seconds = 0;
 };
 

@@ -36,7 +36,8 @@ std::vector<BoneRegistration> register_pose(const rig::Skeleton& skeleton,
 /// Refines, in place, every bone of one pose that register_pose() placed (present, with
 /// enough pairs) by refine_with_image() from its surface registration, and also from each of
 /// its RegisterSummary::alternatives: an alternative whose refined residual is below 0.8 times
-/// the chosen hypothesis's replaces it (summary.hypothesis then says so). Then, for each bone
+/// the chosen hypothesis's replaces it (summary.hypothesis then says so), refined when that
+/// refinement is sure enough (ImageRefineOptions::max_sigma_deg), else as ICP left it. Then, for each bone
 /// whose neighbours moved with it (ImageRefineOptions::together_deg / together_mm /
 /// together_share), once more
 /// with their voxels near it too (image.neighbours says how many). templates: like
@@ -47,7 +48,7 @@ void refine_pose(const std::vector<ImageTemplate>& templates, const Volume& pose
                  std::vector<BoneRegistration>& bones, const ImageRefineOptions& options = {});
 
 /// The surface figures (IcpSummary rms_mm and inlier_fraction; status TooFewPairs when the
-/// pairs are gone) of every bone that refine_pose moved, evaluated at its transform as ICP
+/// pairs are gone) of every bone that refine_pose tried, evaluated at its transform as ICP
 /// measures them, so that they describe the transform written (refined, or from another
 /// hypothesis) and not the ICP result it replaced. Meshes as for register_pose.
 void update_surface_figures(const std::vector<TriMesh>& neutral, const std::vector<TriMesh>& posed,

@@ -298,3 +298,30 @@ TEST(ImageRefine, RecoversAKnownMotionOnObliqueGrids) {
   EXPECT_LT(e.deg, 0.15);
   EXPECT_LT(e.mm, 0.005);
 }
+
+// The reported uncertainty grows with the noise, and a result less sure than max_sigma_deg,
+// whose start is within `significance` sigmas, is not used: at fifty times the noise the small
+// bone's rotation is no longer pinned. At low noise the residual is mostly model misfit
+// (interpolation, partial volumes), so sigma is conservative: measured 0.36° against an actual
+// error of 0.06°.
+TEST(ImageRefine, TooUncertainResultsKeepTheStart) {
+  reg::ImageRefineSummary quiet, loud;
+  {
+    const Case c = make_case(0.03);
+    const Volume pose = scan([&](const Eigen::Vector3d& y) { return tissue(c.truth.inverse() * y); }, 0.03, 2);
+    refine(c, pose, "noise 0.03", quiet);
+  }
+  const Case c = make_case(1.5);
+  const Volume pose = scan([&](const Eigen::Vector3d& y) { return tissue(c.truth.inverse() * y); }, 1.5, 2);
+  const Eigen::Isometry3d T = reg::refine_with_image(reg::image_templates(c.neutral, c.labels, {7})[0], pose,
+                                                     c.start, {}, &loud);
+  std::printf("rotation sigma %.3f deg at noise 0.03, %.3f deg at 1.5 (%s)\n", quiet.sigma_deg, loud.sigma_deg,
+              loud.message.c_str());
+  EXPECT_TRUE(quiet.accepted);
+  EXPECT_LT(quiet.sigma_deg, 0.6);
+  EXPECT_GT(loud.sigma_deg, 2.5 * quiet.sigma_deg);
+  EXPECT_GT(loud.sigma_deg, 2.0);
+  EXPECT_FALSE(loud.accepted);
+  EXPECT_NE(loud.message.find("uncertain"), std::string::npos) << loud.message;
+  EXPECT_TRUE(T.isApprox(c.start));
+}
