@@ -8,7 +8,7 @@ namespace hand::seg {
 
 enum class Solver {
   Cholmod,            ///< sparse Cholesky (CHOLMOD supernodal): one factorisation, K solves
-  ConjugateGradient,  ///< CG with a diagonal (Jacobi) preconditioner; optional warm start
+  ConjugateGradient,  ///< preconditioned CG (WalkerOptions::preconditioner); optional warm start
 };
 Solver parse_solver(const std::string& name);  ///< "cholmod" | "cg"; throws hand::Error
 const char* solver_name(Solver s);
@@ -28,8 +28,22 @@ struct WalkerProblem {
   double beta = 100;
 };
 
+/// CG's preconditioner.
+enum class Preconditioner {
+  Jacobi,     ///< the diagonal
+  /// A symmetric V-cycle (Gauss-Seidel, red-black on the voxel grid) over a hierarchy of
+  /// aggregations: 2x2x2 blocks split along weak edges, Galerkin coarse operators P^T L P,
+  /// sparse Cholesky at the coarsest level. About 10 times fewer iterations than Jacobi on the
+  /// phantom's bones, and half the time.
+  Multigrid,
+};
+
 struct WalkerOptions {
   Solver solver = Solver::ConjugateGradient;
+  Preconditioner preconditioner = Preconditioner::Multigrid;
+  /// Multigrid: coarsen until a level has at most this many unknowns (or stops shrinking),
+  /// then solve it by sparse Cholesky.
+  int coarsest_unknowns = 200;
   double tolerance = 1e-4;      ///< CG: relative residual
   int max_iterations = 3000;    ///< CG
   /// CG warm start: for each free voxel, an initial probability per class (classes values
@@ -37,8 +51,10 @@ struct WalkerOptions {
   std::vector<float> initial;
   /// Nested iteration: without `initial`, CG starts from the solution of the same problem on
   /// a grid twice as coarse (2x2x2 blocks: mean intensity, majority seed, recursively) when
-  /// there are at least this many free voxels; 0 never.
-  int coarse_start_unknowns = 20000;
+  /// there are at least this many free voxels; 0 never. It paid with Jacobi (20000: a third
+  /// fewer iterations); with Multigrid it saves 18% of the iterations but costs more than that
+  /// (27 phantom bones: 0.88 s with it at 20000, 0.85 s without), so the default is 0.
+  int coarse_start_unknowns = 0;
 };
 
 struct WalkerResult {

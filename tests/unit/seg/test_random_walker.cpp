@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
 
 #include "hand/core/error.h"
@@ -89,6 +90,90 @@ TEST(RandomWalker, BrightCubeIsSegmentedAndSolversAgree) {
   EXPECT_LT(diff, 1e-4);
   EXPECT_GT(a.iterations, 0);
   EXPECT_TRUE(a.converged);
+}
+
+namespace {
+// A bone-like problem on an n^3 box: a bright core inside a dark shell in a medium background,
+// with noise; seeds: a line through the core (class 1) and the box's faces (class 2).
+Grid shell_cube(int n) {
+  Grid G({n, n, n});
+  std::mt19937 rng(11);
+  std::normal_distribution<float> noise(0, 0.04f);
+  auto in = [n](int i, int j, int k, double f) {
+    const double c = (n - 1) / 2.0, h = f * n;
+    return std::abs(i - c) < h && std::abs(j - c) < 0.6 * h && std::abs(k - c) < 0.8 * h;
+  };
+  for (int k = 0; k < n; ++k)
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) {
+        G.g[G.at(i, j, k)] = (in(i, j, k, 0.3) ? 0.9f : in(i, j, k, 0.36) ? 0.1f : 0.55f) + noise(rng);
+        if (i == 0 || j == 0 || k == 0 || i == n - 1 || j == n - 1 || k == n - 1) G.seeds[G.at(i, j, k)] = 2;
+      }
+  for (int i = n / 4; i < 3 * n / 4; ++i) G.seeds[G.at(i, n / 2, n / 2)] = 1;
+  return G;
+}
+}  // namespace
+
+TEST(RandomWalker, MultigridPreconditionedCgAgreesWithCholmod) {
+  // 32^3: a hierarchy of several levels below the fine one; a tolerance that makes the CG
+  // solution exact to ~1e-9 (the double path), so the two must agree far below label accuracy.
+  const Grid G = shell_cube(32);
+  WalkerOptions mg, ch;
+  mg.tolerance = 1e-10;
+  ch.solver = Solver::Cholmod;
+  const WalkerResult a = solve_random_walker(G.problem(), mg), b = solve_random_walker(G.problem(), ch);
+  double diff = 0;
+  for (std::size_t v = 0; v < G.g.size(); ++v)
+    diff = std::max(diff, static_cast<double>(std::abs(a.probability[2 * v] - b.probability[2 * v])));
+  EXPECT_TRUE(a.converged);
+  EXPECT_LT(diff, 1e-6);
+  // The float path at the default tolerance: the same labels wherever the answer is not a
+  // coin toss.
+  const WalkerResult f = solve_random_walker(G.problem());
+  int differ = 0;
+  for (std::size_t v = 0; v < G.g.size(); ++v)
+    differ += std::abs(b.probability[2 * v] - 0.5f) > 1e-3f && (f.probability[2 * v] > 0.5f) != (b.probability[2 * v] > 0.5f);
+  EXPECT_EQ(differ, 0);
+}
+
+TEST(RandomWalker, MultigridIterationsBarelyGrowWithTheGrid) {
+  // Jacobi-preconditioned CG needs O(n) iterations on an n^3 grid; the V-cycle's count should
+  // stay nearly flat from 16^3 to 64^3 (64 times the unknowns), and be a fraction of Jacobi's.
+  int mg16 = 0, mg64 = 0, jacobi64 = 0;
+  for (int n : {16, 64}) {
+    const Grid G = shell_cube(n);
+    const WalkerResult r = solve_random_walker(G.problem());
+    EXPECT_TRUE(r.converged) << n;
+    (n == 16 ? mg16 : mg64) = r.iterations;
+    if (n == 64) {
+      WalkerOptions j;
+      j.preconditioner = Preconditioner::Jacobi;
+      jacobi64 = solve_random_walker(G.problem(), j).iterations;
+    }
+  }
+  EXPECT_LE(mg64, 2 * mg16 + 2) << mg16 << " -> " << mg64;
+  EXPECT_LE(5 * mg64, jacobi64) << mg64 << " vs Jacobi " << jacobi64;
+}
+
+TEST(RandomWalker, MultigridHandlesAPartOfTheDomainWithoutSeeds) {
+  // Two halves cut apart by a wall outside the domain, seeds in one only: the other half is a
+  // singular block of L_U (zero right-hand side there), and so is its coarsest level's. The
+  // solve must still converge, finite, with the unseeded half near its start value (0.5; CG's
+  // round-off moves it by 1e-4), as before the multigrid.
+  Grid G({40, 20, 20});
+  std::mt19937 rng(2);
+  std::uniform_real_distribution<float> u(0, 1);
+  for (auto& x : G.g) x = u(rng);
+  for (int k = 0; k < 20; ++k)
+    for (int j = 0; j < 20; ++j) {
+      G.seeds[G.at(20, j, k)] = -1;
+      G.seeds[G.at(0, j, k)] = 1;
+      G.seeds[G.at(19, j, k)] = 2;
+    }
+  const WalkerResult r = solve_random_walker(G.problem());
+  EXPECT_TRUE(r.converged);
+  for (std::size_t v = 0; v < G.g.size(); ++v) EXPECT_TRUE(std::isfinite(r.probability[2 * v])) << v;
+  EXPECT_NEAR(r.probability[2 * G.at(30, 10, 10)], 0.5, 1e-3);
 }
 
 TEST(RandomWalker, MultiLabelSumsToOneAndOutsideVoxelsAreCut) {
