@@ -129,9 +129,44 @@ void fit_map(const ImageTemplate& t, Evaluation& e, const std::vector<double>* w
     e.r[i] = basis(t, e.index[i], e.J[i]).dot(e.map) - t.values[e.index[i]];
 }
 
+// Huber's threshold: 1.345 robust sigmas (1.4826 MAD about zero) of the residuals.
+double huber_scale(const std::vector<double>& r, double sd) {
+  std::vector<double> a(r.size());
+  for (std::size_t i = 0; i < a.size(); ++i) a[i] = std::abs(r[i]);
+  return std::max(1.345 * 1.4826 * median_abs(std::move(a)), 1e-12 * sd);
+}
+
+double huber_weight(double r, double delta) { return std::abs(r) <= delta ? 1.0 : delta / std::abs(r); }
+
+// Gauss-Newton normal equations of the Huber-weighted residuals over the rigid update
+// (w: small rotation about the moved centroid c, then t), and the weighted sum of squared
+// residuals and of weights.
+struct NormalEquations {
+  Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
+  Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
+  double ss = 0, ws = 0;
+};
+
 double huber(double r, double delta) {
   const double a = std::abs(r);
   return a <= delta ? 0.5 * r * r : delta * (a - 0.5 * delta);
+}
+
+NormalEquations normal_equations(const ImageTemplate& t, const Evaluation& e, const Eigen::Vector3d& c,
+                                 double delta) {
+  NormalEquations n;
+  for (std::size_t i = 0; i < e.index.size(); ++i) {
+    const Eigen::Vector3d gy = basis(t, e.index[i], 1.0).head<4>().dot(e.map.head<4>()) * e.G[i];
+    Eigen::Matrix<double, 6, 1> row;
+    row.head<3>() = (e.Y[i] - c).cross(gy);  // d/dw of gy . (w x (y - c))
+    row.tail<3>() = gy;
+    const double wi = huber_weight(e.r[i], delta);
+    n.H.noalias() += wi * row * row.transpose();
+    n.g.noalias() += wi * e.r[i] * row;
+    n.ss += wi * e.r[i] * e.r[i];
+    n.ws += wi;
+  }
+  return n;
 }
 
 // Mean Huber cost over all n template samples: those not in the scan (outside it, or at
@@ -151,7 +186,7 @@ double robust_rms(const ImageTemplate& t, Evaluation& e, double delta, double sd
   fit_map(t, e, nullptr);
   std::vector<double> w(e.index.size());
   for (int round = 0; round < 3; ++round) {
-    for (std::size_t i = 0; i < w.size(); ++i) w[i] = std::abs(e.r[i]) <= delta ? 1.0 : delta / std::abs(e.r[i]);
+    for (std::size_t i = 0; i < w.size(); ++i) w[i] = huber_weight(e.r[i], delta);
     fit_map(t, e, &w);
   }
   return std::sqrt(2 * mean_cost(e.r, t.points.cols(), delta)) / sd;
@@ -399,12 +434,7 @@ Eigen::Isometry3d refine_with_image(const ImageTemplate& region, const Volume& p
   }
   // The robust scale is fixed at the start's, so that the start and the result are judged alike.
   fit_map(t, e, nullptr);
-  double delta_ref;
-  {
-    std::vector<double> a(e.r.size());
-    for (std::size_t i = 0; i < a.size(); ++i) a[i] = std::abs(e.r[i]);
-    delta_ref = std::max(1.345 * 1.4826 * median_abs(a), 1e-12 * sd);
-  }
+  const double delta_ref = huber_scale(e.r, sd);
   sum.residual_initial = robust_rms(t, e, delta_ref, sd);
 
   Eigen::Isometry3d T = initial;
@@ -415,30 +445,17 @@ Eigen::Isometry3d refine_with_image(const ImageTemplate& region, const Volume& p
   bool converged = false;
   for (; it < o.max_iterations && !converged; ++it) {
     // Robust weights from the current residuals (Huber at 1.345 robust sigmas), map refit.
-    std::vector<double> a(e.r.size());
-    for (std::size_t i = 0; i < a.size(); ++i) a[i] = std::abs(e.r[i]);
-    const double delta = std::max(1.345 * 1.4826 * median_abs(a), 1e-12 * sd);
+    const double delta = huber_scale(e.r, sd);
     w.resize(e.r.size());
-    for (std::size_t i = 0; i < w.size(); ++i) w[i] = a[i] <= delta ? 1.0 : delta / a[i];
+    for (std::size_t i = 0; i < w.size(); ++i) w[i] = huber_weight(e.r[i], delta);
     fit_map(t, e, &w);
-    // The weights of the refitted residuals, which the gradient below uses.
-    for (std::size_t i = 0; i < a.size(); ++i) a[i] = std::abs(e.r[i]);
     auto cost = [&](const Evaluation& x) { return mean_cost(x.r, t.points.cols(), delta); };
     const double c0 = cost(e);
-    // Gauss-Newton normal equations in (w rotation about the moved centroid, t).
+    // Gauss-Newton normal equations with the weights of the refitted residuals.
     const Eigen::Vector3d c = T * t.centroid;
-    Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
-    Eigen::Matrix<double, 6, 1> g = Eigen::Matrix<double, 6, 1>::Zero();
-    for (std::size_t i = 0; i < e.index.size(); ++i) {
-      const double scale = basis(t, e.index[i], 1.0).head<4>().dot(e.map.head<4>());
-      const Eigen::Vector3d gy = scale * e.G[i];
-      Eigen::Matrix<double, 6, 1> row;
-      row.head<3>() = (e.Y[i] - c).cross(gy);  // d/dw of gy . (w x (y - c))
-      row.tail<3>() = gy;
-      const double wi = a[i] <= delta ? 1.0 : delta / a[i];
-      H.noalias() += wi * row * row.transpose();
-      g.noalias() += wi * e.r[i] * row;
-    }
+    const NormalEquations ne = normal_equations(t, e, c, delta);
+    const Eigen::Matrix<double, 6, 6>& H = ne.H;
+    const Eigen::Matrix<double, 6, 1>& g = ne.g;
     // Levenberg-Marquardt on the model (damping scaled by the diagonal: units do not matter).
     double lambda = 1e-4;
     bool stepped = false;
@@ -480,25 +497,11 @@ Eigen::Isometry3d refine_with_image(const ImageTemplate& region, const Volume& p
   // with kappa = (2 sqrt(pi) sigma)³ / (hx hy hz), the sum of the correlations between
   // neighbouring samples that the blur of white noise leaves (both scans are blurred alike).
   {
-    std::vector<double> a(e.r.size());
-    for (std::size_t i = 0; i < a.size(); ++i) a[i] = std::abs(e.r[i]);
-    const double delta = std::max(1.345 * 1.4826 * median_abs(a), 1e-12 * sd);
-    const Eigen::Vector3d c = T * t.centroid;
-    Eigen::Matrix<double, 6, 6> H = Eigen::Matrix<double, 6, 6>::Zero();
-    double ss = 0, ws = 0;
-    for (std::size_t i = 0; i < e.index.size(); ++i) {
-      const double wi = a[i] <= delta ? 1.0 : delta / a[i];
-      const Eigen::Vector3d gy = basis(t, e.index[i], 1.0).head<4>().dot(e.map.head<4>()) * e.G[i];
-      Eigen::Matrix<double, 6, 1> row;
-      row.head<3>() = (e.Y[i] - c).cross(gy);
-      row.tail<3>() = gy;
-      H.noalias() += wi * row * row.transpose();
-      ss += wi * e.r[i] * e.r[i];
-      ws += wi;
-    }
+    const NormalEquations ne = normal_equations(t, e, T * t.centroid, huber_scale(e.r, sd));
+    const Eigen::Matrix<double, 6, 6>& H = ne.H;
     const double sigma = sigma_of(pose, o);
     const double kappa = std::max(1.0, std::pow(2 * std::sqrt(3.14159265358979323846) * sigma, 3) / pose.spacing.prod());
-    const double s2 = ss / std::max(1.0, ws - 6);
+    const double s2 = ne.ss / std::max(1.0, ne.ws - 6);
     Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> es(H);
     if (es.info() == Eigen::Success && es.eigenvalues().minCoeff() > 0) {
       const Eigen::Matrix<double, 6, 6> C = kappa * s2 * es.eigenvectors() *

@@ -70,10 +70,9 @@ Volume scan(const std::function<double(const Eigen::Vector3d&)>& value, double n
   return v;
 }
 
-// The neutral scene's cancellous label (label 7).
+// The neutral scene's cancellous label (label 7), on the grid of `like`.
 Volume labels_of(const Volume& like) {
-  Volume l(like.dims, like.spacing);
-  l.origin = like.origin;
+  Volume l = like;
   l.kind = VoxelKind::Label;
   for (int k = 0; k < l.dims.z(); ++k)
     for (int j = 0; j < l.dims.y(); ++j)
@@ -284,12 +283,7 @@ TEST(ImageRefine, RecoversAKnownMotionOnObliqueGrids) {
     return v;
   };
   c.neutral = oblique(tissue, 1);
-  Volume labels = c.neutral;
-  labels.kind = VoxelKind::Label;
-  for (int k = 0; k < labels.dims.z(); ++k)
-    for (int j = 0; j < labels.dims.y(); ++j)
-      for (int i = 0; i < labels.dims.x(); ++i) labels.at(i, j, k) = bone(labels.world(i, j, k)) < -1.0 ? 7.f : 0.f;
-  c.labels = labels;
+  c.labels = labels_of(c.neutral);
   const Volume pose = oblique([&](const Eigen::Vector3d& y) { return tissue(c.truth.inverse() * y); }, 2);
   reg::ImageRefineSummary s;
   const Errors e = refine(c, pose, "oblique grids", s);
