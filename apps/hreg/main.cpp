@@ -4,10 +4,12 @@
 //   hreg --subject DIR
 //   hreg --source A.obj --target B.obj
 #include <tbb/parallel_for.h>
+#include <tbb/parallel_invoke.h>
 #include <unistd.h>
 
 #include <cstdio>
 #include <filesystem>
+#include <iterator>
 #include <regex>
 #include <string>
 #include <vector>
@@ -196,29 +198,41 @@ int main(int argc, char** argv) {
       throw Error(bones_dir.string(), "no pose other than p00 with cancellous meshes (bones/pNN/cancellous/)");
 
     Timer tread;
-    std::vector<std::string> missing;
-    const std::vector<TriMesh> neutral = read_bones(sk, bones_dir / "p00" / "cancellous", missing);
-    std::vector<TriMesh> full = read_bones(sk, bones_dir / "p00" / "full", missing);
-    std::vector<std::vector<TriMesh>> posed;
-    for (const auto& p : poses) posed.push_back(read_bones(sk, bones_dir / p / "cancellous", missing));
-    for (const auto& m : missing) log::warn("hreg: no " + m + "; that bone is skipped there");
-
     // Image refinement needs the neutral scan, its cancellous labels and each pose's scan.
-    std::vector<reg::ImageTemplate> templates;
     const fs::path neutral_mri = dir / "mri" / "p00.nii.gz", neutral_seg = dir / "seg" / "p00-cancellous.nii.gz";
-    if (!no_image) {
-      if (!fs::exists(neutral_mri) || !fs::exists(neutral_seg)) {
-        log::warn("hreg: no " + (fs::exists(neutral_mri) ? neutral_seg : neutral_mri).string() +
-                  ": surface ICP only, no image refinement");
-      } else {
-        std::vector<int> ids;
-        for (const auto& b : sk.bones) ids.push_back(b.label);
-        const Volume mri = io::read_volume(neutral_mri.string());
-        const Volume seg = io::read_volume(neutral_seg.string());
-        if (!mri.same_grid(seg))
-          throw Error(neutral_seg.string(), "not on the grid of " + neutral_mri.string());
-        templates = reg::image_templates(mri, seg, ids, image);
-      }
+    const bool scans = !no_image && fs::exists(neutral_mri) && fs::exists(neutral_seg);
+    if (!no_image && !scans)
+      log::warn("hreg: no " + (fs::exists(neutral_mri) ? neutral_seg : neutral_mri).string() +
+                ": surface ICP only, no image refinement");
+    // The meshes (by folder) and the two neutral volumes are read concurrently.
+    std::vector<fs::path> folders = {bones_dir / "p00" / "cancellous", bones_dir / "p00" / "full"};
+    for (const auto& p : poses) folders.push_back(bones_dir / p / "cancellous");
+    std::vector<std::vector<TriMesh>> meshes(folders.size());
+    std::vector<std::vector<std::string>> missing(folders.size());
+    Volume mri, seg;
+    tbb::parallel_invoke(
+        [&] {
+          tbb::parallel_for(std::size_t(0), folders.size(),
+                            [&](std::size_t i) { meshes[i] = read_bones(sk, folders[i], missing[i]); });
+        },
+        [&] { if (scans) mri = io::read_volume(neutral_mri.string()); },
+        [&] { if (scans) seg = io::read_volume(neutral_seg.string()); });
+    for (const auto& list : missing)
+      for (const auto& m : list) log::warn("hreg: no " + m + "; that bone is skipped there");
+    const std::vector<TriMesh> neutral = std::move(meshes[0]);
+    std::vector<TriMesh> full = std::move(meshes[1]);
+    std::vector<std::vector<TriMesh>> posed(std::make_move_iterator(meshes.begin() + 2),
+                                            std::make_move_iterator(meshes.end()));
+
+    std::vector<reg::ImageTemplate> templates;
+    if (scans) {
+      std::vector<int> ids;
+      for (const auto& b : sk.bones) ids.push_back(b.label);
+      if (!mri.same_grid(seg))
+        throw Error(neutral_seg.string(), "not on the grid of " + neutral_mri.string());
+      templates = reg::image_templates(mri, seg, ids, image);
+      mri = Volume();  // the templates hold what is needed
+      seg = Volume();
     }
     tool.summary().set("image_refinement", !templates.empty());
     tool.summary().time("read", tread.seconds());

@@ -19,21 +19,40 @@ std::vector<float> gaussian_blur(const Volume& v, double sigma_mm) {
     double sum = 0;
     for (int t = -r; t <= r; ++t) sum += w[t + r] = std::exp(-0.5 * t * t / (s * s));
     for (auto& x : w) x /= sum;
-    // Line by line: copy a line out, padded by r clamped values at both ends, convolve it.
     const int len = n[axis];
-    const int a1 = axis == 0 ? 1 : 0, a2 = axis == 2 ? 1 : 2;
-    std::vector<double> line(len + 2 * r);
-    for (int q2 = 0; q2 < n[a2]; ++q2)
-      for (int q1 = 0; q1 < n[a1]; ++q1) {
-        const std::size_t base = q1 * stride[a1] + q2 * stride[a2];
-        for (int t = 0; t < len + 2 * r; ++t) line[t] = a[base + std::clamp(t - r, 0, len - 1) * stride[axis]];
+    if (axis == 0) {
+      // Along x, line by line: copy a line out, padded by r clamped values at both ends.
+      std::vector<double> line(len + 2 * r);
+      for (std::size_t base = 0; base < a.size(); base += len) {
+        for (int t = 0; t < len + 2 * r; ++t) line[t] = a[base + std::clamp(t - r, 0, len - 1)];
         for (int c = 0; c < len; ++c) {
           double acc = 0;
           const double* x = line.data() + c;
           for (int t = 0; t <= 2 * r; ++t) acc += w[t] * x[t];
-          b[base + c * stride[axis]] = static_cast<float>(acc);
+          b[base + c] = static_cast<float>(acc);
         }
       }
+    } else {
+      // Along y or z, a whole x-row at a time: each output row is the weighted sum of the
+      // input rows r before to r after it (clamped at the ends), contiguous in memory.
+      const std::size_t nx = static_cast<std::size_t>(n[0]);
+      const int other = axis == 1 ? n[2] : n[1];
+      std::vector<double> acc(nx);
+      for (int q = 0; q < other; ++q)
+        for (int c = 0; c < len; ++c) {
+          std::fill(acc.begin(), acc.end(), 0.0);
+          for (int t = -r; t <= r; ++t) {
+            const std::size_t row = axis == 1 ? static_cast<std::size_t>(std::clamp(c + t, 0, len - 1)) * stride[1] + q * stride[2]
+                                              : static_cast<std::size_t>(q) * stride[1] + std::clamp(c + t, 0, len - 1) * stride[2];
+            const float* x = a.data() + row;
+            const double wt = w[t + r];
+            for (std::size_t i = 0; i < nx; ++i) acc[i] += wt * x[i];
+          }
+          const std::size_t out = axis == 1 ? static_cast<std::size_t>(c) * stride[1] + q * stride[2]
+                                            : static_cast<std::size_t>(q) * stride[1] + c * stride[2];
+          for (std::size_t i = 0; i < nx; ++i) b[out + i] = static_cast<float>(acc[i]);
+        }
+    }
     std::swap(a, b);
   }
   return a;

@@ -173,13 +173,15 @@ nifti_1_header checked_header(const std::string& path, bool gz, std::size_t file
   return h;
 }
 
-/// `nbytes` bytes from `offset` of the (possibly gzip-compressed) file; throws when short.
-std::string read_voxels(const std::string& path, std::size_t offset, std::size_t nbytes) {
+/// The `nvox` samples (type `sample`) at `offset` of the (possibly gzip-compressed) file,
+/// decoded into `out` as they are inflated, a few MB at a time (no second copy of the
+/// volume); throws when short.
+void read_voxels(const std::string& path, std::size_t offset, std::size_t nvox, Sample sample,
+                 bool swapped, std::vector<float>& out) {
   GzPtr in(gzopen(path.c_str(), "rb"));
   if (!in) throw Error(path, "cannot open for reading");
   gzbuffer(in.get(), 1 << 18);
-  std::string out(nbytes, '\0');
-  auto read = [&](char* dst, std::size_t n) -> std::size_t {
+  auto read = [&](unsigned char* dst, std::size_t n) -> std::size_t {
     std::size_t done = 0;
     constexpr std::size_t kChunk = std::size_t(1) << 30;
     while (done < n) {
@@ -196,17 +198,25 @@ std::string read_voxels(const std::string& path, std::size_t offset, std::size_t
     }
     return done;
   };
-  std::vector<char> skip(1 << 16);
+  std::vector<unsigned char> buf(1 << 16);
   for (std::size_t left = offset; left > 0;) {  // header and extensions
-    const std::size_t n = std::min(left, skip.size());
-    if (read(skip.data(), n) < n) throw Error(path, "truncated before the voxel data");
+    const std::size_t n = std::min(left, buf.size());
+    if (read(buf.data(), n) < n) throw Error(path, "truncated before the voxel data");
     left -= n;
   }
-  const std::size_t got = read(out.data(), nbytes);
-  if (got < nbytes)
-    throw Error(path, "truncated voxel data: " + std::to_string(got) + " of " +
-                          std::to_string(nbytes) + " bytes");
-  return out;
+  const std::size_t size = sample_size(sample), nbytes = nvox * size;
+  out.resize(nvox);
+  constexpr std::size_t kSamplesPerChunk = std::size_t(1) << 20;
+  buf.resize(kSamplesPerChunk * size);
+  for (std::size_t done = 0; done < nvox;) {
+    const std::size_t n = std::min(kSamplesPerChunk, nvox - done);
+    const std::size_t got = read(buf.data(), n * size);
+    if (got < n * size)
+      throw Error(path, "truncated voxel data: " + std::to_string(done * size + got) + " of " +
+                            std::to_string(nbytes) + " bytes");
+    decode_samples(buf.data(), n, sample, swapped, out.data() + done);
+    done += n;
+  }
 }
 
 bool write_all(gzFile f, const void* data, std::size_t n) {
@@ -242,12 +252,7 @@ Volume read_nifti(const std::string& path) {
 
   Volume v;
   v.dims = dims;
-  {
-    const std::string raw = read_voxels(path, static_cast<std::size_t>(h.vox_offset),
-                                        nvox * sample_size(sample));
-    decode_samples(reinterpret_cast<const unsigned char*>(raw.data()), nvox, sample, swapped,
-                   v.data);
-  }
+  read_voxels(path, static_cast<std::size_t>(h.vox_offset), nvox, sample, swapped, v.data);
 
   // Scaling as the standard says: y = scl_slope * x + scl_inter unless the slope is 0.
   const double slope = std::isfinite(h.scl_slope) ? h.scl_slope : 0.0;

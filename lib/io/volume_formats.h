@@ -48,6 +48,8 @@ std::size_t checked_voxel_count(const std::string& path, const Eigen::Vector3i& 
 /// `out` (resized to n).
 void decode_samples(const unsigned char* bytes, std::size_t n, Sample s, bool swap,
                     std::vector<float>& out);
+/// The same into out[0..n) (e.g. a part of a volume being streamed in).
+void decode_samples(const unsigned char* bytes, std::size_t n, Sample s, bool swap, float* out);
 
 /// The on-disk type write_volume uses: float32 for intensities; for labels uint8 when all
 /// labels are in [0, 255], else int16 when they fit, else int32. Throws hand::Error(path,...)

@@ -160,7 +160,10 @@ void encode_as(const std::vector<float>& data, std::string& out) {
 void decode_samples(const unsigned char* bytes, std::size_t n, Sample s, bool swap,
                     std::vector<float>& out) {
   out.resize(n);
-  float* o = out.data();
+  decode_samples(bytes, n, s, swap, out.data());
+}
+
+void decode_samples(const unsigned char* bytes, std::size_t n, Sample s, bool swap, float* o) {
   switch (s) {
     case Sample::U8: return decode_as<std::uint8_t>(bytes, n, false, o);
     case Sample::I8: return decode_as<std::int8_t>(bytes, n, false, o);

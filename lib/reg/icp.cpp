@@ -5,6 +5,7 @@
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include "hand/core/error.h"
@@ -26,6 +27,28 @@ struct IcpTarget::Impl {
   Eigen::MatrixXd V, N;
   std::vector<double> rows;  // row-major copy of V that the FLANN index points into
   std::unique_ptr<flann::KDTreeSingleIndex<flann::L2_Simple<double>>> index;
+
+  // The k nearest vertices (k = 1 or 2) of the listed rows of P, exact, row-major results.
+  void search(const Eigen::MatrixXd& P, const std::vector<int>* rows, int k,
+              std::vector<int>& idx, std::vector<double>& d2) const {
+    const std::size_t n = rows ? rows->size() : static_cast<std::size_t>(P.rows());
+    std::vector<double> q(3 * n);
+    for (std::size_t i = 0; i < n; ++i) {
+      const Eigen::Index r = rows ? (*rows)[i] : static_cast<Eigen::Index>(i);
+      for (int c = 0; c < 3; ++c) q[3 * i + c] = P(r, c);
+    }
+    idx.assign(k * n, -1);
+    d2.assign(k * n, std::numeric_limits<double>::infinity());
+    if (n == 0) return;
+    flann::Matrix<double> qm(q.data(), n, 3);
+    flann::Matrix<int> im(idx.data(), n, k);
+    flann::Matrix<double> dm(d2.data(), n, k);
+    flann::SearchParams sp;
+    sp.eps = 0;
+    sp.sorted = true;
+    sp.cores = 1;
+    index->knnSearch(qm, im, dm, k, sp);
+  }
 };
 
 IcpTarget::IcpTarget(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) : impl_(new Impl) {
@@ -59,25 +82,33 @@ const Eigen::MatrixXd& IcpTarget::vertices() const { return impl_->V; }
 const Eigen::MatrixXd& IcpTarget::normals() const { return impl_->N; }
 
 void IcpTarget::nearest(const Eigen::MatrixXd& P, Eigen::VectorXi& I, Eigen::VectorXd& D) const {
-  const auto n = static_cast<std::size_t>(P.rows());
-  std::vector<double> q(3 * n);
-  for (std::size_t i = 0; i < n; ++i)
-    for (int k = 0; k < 3; ++k) q[3 * i + k] = P(static_cast<Eigen::Index>(i), k);
-  std::vector<int> idx(n);
-  std::vector<double> d2(n);
-  flann::Matrix<double> qm(q.data(), n, 3);
-  flann::Matrix<int> im(idx.data(), n, 1);
-  flann::Matrix<double> dm(d2.data(), n, 1);
-  flann::SearchParams sp;
-  sp.eps = 0;
-  sp.sorted = false;
-  sp.cores = 1;
-  impl_->index->knnSearch(qm, im, dm, 1, sp);
+  std::vector<int> idx;
+  std::vector<double> d2;
+  impl_->search(P, nullptr, 1, idx, d2);
   I.resize(P.rows());
   D.resize(P.rows());
-  for (std::size_t i = 0; i < n; ++i) {
-    I(static_cast<Eigen::Index>(i)) = idx[i];
-    D(static_cast<Eigen::Index>(i)) = std::sqrt(std::max(0.0, d2[i]));
+  for (Eigen::Index i = 0; i < P.rows(); ++i) {
+    I(i) = idx[i];
+    D(i) = std::sqrt(std::max(0.0, d2[i]));
+  }
+}
+
+void IcpTarget::nearest_with_margin(const Eigen::MatrixXd& P, const std::vector<int>& rows,
+                                    Eigen::VectorXi& I, Eigen::VectorXd& D,
+                                    Eigen::VectorXd& margin) const {
+  const int k = impl_->V.rows() > 1 ? 2 : 1;
+  std::vector<int> idx;
+  std::vector<double> d2;
+  impl_->search(P, &rows, k, idx, d2);
+  I.conservativeResize(P.rows());
+  D.conservativeResize(P.rows());
+  margin.conservativeResize(P.rows());
+  for (std::size_t i = 0; i < rows.size(); ++i) {
+    const int r = rows[i];
+    I(r) = idx[k * i];
+    D(r) = std::sqrt(std::max(0.0, d2[k * i]));
+    margin(r) = k == 2 ? 0.5 * (std::sqrt(std::max(0.0, d2[k * i + 1])) - D(r))
+                       : std::numeric_limits<double>::infinity();
   }
 }
 
@@ -134,10 +165,30 @@ Eigen::Isometry3d icp_points(const Eigen::MatrixXd& S, const IcpTarget& target,
   Eigen::VectorXd D;
   std::vector<char> keep;
   double prev_rms = -1;
+  // Pairing is exact but incremental: a point that has moved less than its margin since its
+  // last search (half the gap to its second-nearest vertex) keeps its nearest vertex, and
+  // only the others are searched again (late iterations move the points by microns).
+  Eigen::MatrixXd Pq;       // each point where it was last searched
+  Eigen::VectorXd margin;   // and its margin then
+  std::vector<int> stale;
   // Moves the source, pairs and trims; returns the inlier count and sets rms.
   auto evaluate = [&](double& rms) {
     P = (S * T.linear().transpose()).rowwise() + T.translation().transpose();
-    target.nearest(P, I, D);
+    stale.clear();
+    if (Pq.rows() != n) {
+      Pq = P;
+      for (int i = 0; i < n; ++i) stale.push_back(i);
+    } else {
+      for (int i = 0; i < n; ++i) {
+        if ((P.row(i) - Pq.row(i)).squaredNorm() < margin(i) * margin(i)) {
+          D(i) = (P.row(i) - TV.row(I(i))).norm();
+        } else {
+          stale.push_back(i);
+          Pq.row(i) = P.row(i);
+        }
+      }
+    }
+    target.nearest_with_margin(P, stale, I, D, margin);
     const int m = select_inliers(D, o, keep);
     double ss = 0;
     for (int i = 0; i < n; ++i)

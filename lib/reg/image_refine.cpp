@@ -1,5 +1,7 @@
 #include "hand/reg/image_refine.h"
 
+#include <tbb/parallel_for.h>
+
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
@@ -36,7 +38,15 @@ class Sampler {
     top_ = last.cwiseMin(v.dims - Eigen::Vector3i::Ones()).cast<double>();
   }
   bool operator()(const Eigen::Vector3d& y, double& value, Eigen::Vector3d& grad) const {
-    const Eigen::Vector3d u = Minv_ * (y - v_.origin);
+    return at_index(Minv_ * (y - v_.origin), value, grad);
+  }
+  /// Continuous voxel index of world points moved by T: u = A p + b.
+  void index_map(const Eigen::Isometry3d& T, Eigen::Matrix3d& A, Eigen::Vector3d& b) const {
+    A = Minv_ * T.linear();
+    b = Minv_ * (T.translation() - v_.origin);
+  }
+  /// As operator(), at the continuous voxel index u.
+  bool at_index(const Eigen::Vector3d& u, double& value, Eigen::Vector3d& grad) const {
     // Written so that a NaN coordinate fails too.
     if (!((u.array() >= lo_.array()).all() && (u.array() <= top_.array()).all())) return false;
     int i0[3];
@@ -45,12 +55,14 @@ class Sampler {
       i0[a] = std::min(static_cast<int>(u[a]), std::max(0, v_.dims[a] - 2));
       f[a] = u[a] - i0[a];
     }
-    const int i1 = std::min(i0[0] + 1, v_.dims.x() - 1), j1 = std::min(i0[1] + 1, v_.dims.y() - 1),
-              k1 = std::min(i0[2] + 1, v_.dims.z() - 1);
-    const double c000 = v_.at(i0[0], i0[1], i0[2]), c100 = v_.at(i1, i0[1], i0[2]),
-                 c010 = v_.at(i0[0], j1, i0[2]), c110 = v_.at(i1, j1, i0[2]),
-                 c001 = v_.at(i0[0], i0[1], k1), c101 = v_.at(i1, i0[1], k1),
-                 c011 = v_.at(i0[0], j1, k1), c111 = v_.at(i1, j1, k1);
+    // Strides to the far corners (0 along an axis of one voxel).
+    const std::size_t nx = static_cast<std::size_t>(v_.dims.x()), nxy = nx * static_cast<std::size_t>(v_.dims.y());
+    const std::size_t di = i0[0] + 1 < v_.dims.x() ? 1 : 0, dj = i0[1] + 1 < v_.dims.y() ? nx : 0,
+                      dk = i0[2] + 1 < v_.dims.z() ? nxy : 0;
+    const float* p = v_.data.data() + (static_cast<std::size_t>(i0[0]) + nx * static_cast<std::size_t>(i0[1]) +
+                                       nxy * static_cast<std::size_t>(i0[2]));
+    const double c000 = p[0], c100 = p[di], c010 = p[dj], c110 = p[di + dj], c001 = p[dk],
+                 c101 = p[di + dk], c011 = p[dj + dk], c111 = p[di + dj + dk];
     const double fx = f[0], fy = f[1], fz = f[2];
     const double c00 = c000 + fx * (c100 - c000), c10 = c010 + fx * (c110 - c010),
                  c01 = c001 + fx * (c101 - c001), c11 = c011 + fx * (c111 - c011);
@@ -84,6 +96,7 @@ struct Evaluation {
   std::vector<int> index;  // template sample of each valid entry
   std::vector<double> J;
   std::vector<Eigen::Vector3d> G, Y;
+  std::vector<Eigen::Vector3d> D;  // template offset from the centroid / radius (the map's basis)
   Eigen::Matrix<double, 5, 1> map = Eigen::Matrix<double, 5, 1>::Zero();  // a, b (3), o
   std::vector<double> r;   // residual of each valid entry
 };
@@ -93,20 +106,33 @@ void sample(const ImageTemplate& t, const Sampler& S, const Eigen::Isometry3d& T
   e.J.clear();
   e.G.clear();
   e.Y.clear();
+  e.D.clear();
+  const std::size_t n = static_cast<std::size_t>(t.points.cols());
+  e.index.reserve(n);
+  e.J.reserve(n);
+  e.G.reserve(n);
+  e.Y.reserve(n);
+  e.D.reserve(n);
+  const double inv_radius = 1 / std::max(t.radius, 1e-9);
+  Eigen::Matrix3d A;
+  Eigen::Vector3d b;
+  S.index_map(T, A, b);
   for (Eigen::Index k = 0; k < t.points.cols(); ++k) {
-    const Eigen::Vector3d y = T * t.points.col(k).eval();
+    const Eigen::Vector3d p = t.points.col(k);
     double v;
     Eigen::Vector3d g;
-    if (!S(y, v, g)) continue;
+    if (!S.at_index(A * p + b, v, g)) continue;
+    const Eigen::Vector3d y = T * p;
     e.index.push_back(static_cast<int>(k));
     e.J.push_back(v);
     e.G.push_back(g);
     e.Y.push_back(y);
+    e.D.push_back((p - t.centroid) * inv_radius);
   }
 }
 
-Eigen::Matrix<double, 5, 1> basis(const ImageTemplate& t, int k, double J) {
-  const Eigen::Vector3d d = (t.points.col(k) - t.centroid) / std::max(t.radius, 1e-9);
+// The map's basis at a sample: J, J d (d: Evaluation::D), 1.
+Eigen::Matrix<double, 5, 1> basis(const Eigen::Vector3d& d, double J) {
   Eigen::Matrix<double, 5, 1> phi;
   phi << J, J * d.x(), J * d.y(), J * d.z(), 1.0;
   return phi;
@@ -117,7 +143,7 @@ void fit_map(const ImageTemplate& t, Evaluation& e, const std::vector<double>* w
   Eigen::Matrix<double, 5, 5> A = Eigen::Matrix<double, 5, 5>::Zero();
   Eigen::Matrix<double, 5, 1> rhs = Eigen::Matrix<double, 5, 1>::Zero();
   for (std::size_t i = 0; i < e.index.size(); ++i) {
-    const auto phi = basis(t, e.index[i], e.J[i]);
+    const auto phi = basis(e.D[i], e.J[i]);
     const double wi = w ? (*w)[i] : 1.0;
     A.noalias() += wi * phi * phi.transpose();
     rhs.noalias() += wi * t.values[e.index[i]] * phi;
@@ -126,7 +152,7 @@ void fit_map(const ImageTemplate& t, Evaluation& e, const std::vector<double>* w
   e.map = A.ldlt().solve(rhs);
   e.r.resize(e.index.size());
   for (std::size_t i = 0; i < e.index.size(); ++i)
-    e.r[i] = basis(t, e.index[i], e.J[i]).dot(e.map) - t.values[e.index[i]];
+    e.r[i] = basis(e.D[i], e.J[i]).dot(e.map) - t.values[e.index[i]];
 }
 
 // Huber's threshold: 1.345 robust sigmas (1.4826 MAD about zero) of the residuals.
@@ -156,7 +182,7 @@ NormalEquations normal_equations(const ImageTemplate& t, const Evaluation& e, co
                                  double delta) {
   NormalEquations n;
   for (std::size_t i = 0; i < e.index.size(); ++i) {
-    const Eigen::Vector3d gy = basis(t, e.index[i], 1.0).head<4>().dot(e.map.head<4>()) * e.G[i];
+    const Eigen::Vector3d gy = basis(e.D[i], 1.0).head<4>().dot(e.map.head<4>()) * e.G[i];
     Eigen::Matrix<double, 6, 1> row;
     row.head<3>() = (e.Y[i] - c).cross(gy);  // d/dw of gy . (w x (y - c))
     row.tail<3>() = gy;
@@ -251,10 +277,11 @@ std::vector<ImageTemplate> image_templates(const Volume& mri, const Volume& labe
   // A kept voxel lies up to outer_mm beyond the label's box, and whether another label is
   // nearer needs labels up to outer_mm + neighbour_mm beyond that.
   const double reach = 2 * o.outer_mm + o.neighbour_mm;
-  for (std::size_t s = 0; s < label_ids.size(); ++s) {
+  // Labels in parallel: each works on its own crop.
+  tbb::parallel_for(std::size_t(0), label_ids.size(), [&](std::size_t s) {
     ImageTemplate& t = out[s];
     t.label = label_ids[s];
-    if (boxes[s].empty()) continue;
+    if (boxes[s].empty()) return;
     Eigen::Vector3i lo, n;
     for (int a = 0; a < 3; ++a) {
       const int pad = static_cast<int>(std::ceil(reach / labels.spacing[a])) + 1;
@@ -340,7 +367,7 @@ std::vector<ImageTemplate> image_templates(const Volume& mri, const Volume& labe
         if (!near[k]) r2 += (pts[k] - t.centroid).squaredNorm();
       t.radius = std::sqrt(r2 / own);
     }
-  }
+  });
   return out;
 }
 
@@ -475,7 +502,7 @@ Eigen::Isometry3d refine_with_image(const ImageTemplate& region, const Volume& p
       trial.map = e.map;
       trial.r.resize(trial.index.size());
       for (std::size_t i = 0; i < trial.index.size(); ++i)
-        trial.r[i] = basis(t, trial.index[i], trial.J[i]).dot(e.map) - t.values[trial.index[i]];
+        trial.r[i] = basis(trial.D[i], trial.J[i]).dot(e.map) - t.values[trial.index[i]];
       if (cost(trial) <= c0) {
         T = Tn;
         std::swap(e, trial);

@@ -137,9 +137,10 @@ int run_pairs(const Data& d, const fs::path* export_dir) {
       const Eigen::Isometry3d& want = d.truth.poses.at(d.poses[p]).at(name);
       const Eigen::Vector3d c = d.neutral[b].V.colwise().mean().transpose();
       const Eigen::Isometry3d init = perturbed(want, c, 5, 2, 1000u + static_cast<unsigned>(k));
+      // Timed with the target's kd-tree, as Open3D's registration_icp builds its own.
+      Timer t;
       const reg::IcpTarget target(d.posed[p][b].V, d.posed[p][b].F);
       reg::IcpSummary s;
-      Timer t;
       const Eigen::Isometry3d got = reg::icp(d.neutral[b].V, target, init, o, &s);
       const double sec = t.seconds();
       double r, tr;

@@ -4,6 +4,7 @@
 #include <Eigen/Geometry>
 #include <memory>
 #include <string>
+#include <vector>
 
 namespace hand::reg {
 
@@ -71,6 +72,11 @@ class IcpTarget {
   const Eigen::MatrixXd& normals() const;
   /// Nearest target vertex of each point of P (#P by 3): index I and distance D (mm).
   void nearest(const Eigen::MatrixXd& P, Eigen::VectorXi& I, Eigen::VectorXd& D) const;
+  /// As nearest(), for the rows of P listed in `rows` only, and also each one's margin: half
+  /// the gap between its nearest and second-nearest vertex (infinite for a one-vertex
+  /// target). A point that then moves by less than its margin keeps the same nearest vertex.
+  void nearest_with_margin(const Eigen::MatrixXd& P, const std::vector<int>& rows,
+                           Eigen::VectorXi& I, Eigen::VectorXd& D, Eigen::VectorXd& margin) const;
 
  private:
   struct Impl;

@@ -22,7 +22,7 @@ struct ImageRefineOptions {
   double neighbour_mm = 1.0;
   int max_iterations = 40;
   /// Converged when the update is below this (rad, and mm at the region's radius).
-  double step_tolerance = 1e-6;
+  double step_tolerance = 1e-4;
   /// A refinement that moves the bone farther than this from the start (rotation, and
   /// translation of the region's centroid) is rejected and the start kept: surface ICP is
   /// trusted to that level.

@@ -127,6 +127,45 @@ TEST(Icp, ASphereMaySlideButFitsAndFindsItsCentre) {
   EXPECT_LT((T * c - truth * c).norm(), 0.04);
 }
 
+// ICP's incremental pairing rests on the margin: a point moved by less than its margin keeps
+// its nearest vertex. Checked against a full search for points moved just inside the margin.
+TEST(Icp, NearestVertexHoldsWithinTheMargin) {
+  const TriMesh m = ellipsoid();
+  const reg::IcpTarget target(m.V, m.F);
+  std::mt19937 rng(11);
+  std::normal_distribution<double> g;
+  const int n = 2000;
+  Eigen::MatrixXd P(n, 3);
+  for (int i = 0; i < n; ++i) P.row(i) = m.V.row(i % m.V.rows()) + Eigen::RowVector3d(g(rng), g(rng), g(rng));
+  std::vector<int> rows(n);
+  for (int i = 0; i < n; ++i) rows[i] = i;
+  Eigen::VectorXi I, I_full;
+  Eigen::VectorXd D, D_full, margin;
+  target.nearest_with_margin(P, rows, I, D, margin);
+  target.nearest(P, I_full, D_full);
+  ASSERT_EQ(I.size(), n);
+  int moved = 0;
+  for (int i = 0; i < n; ++i) {
+    EXPECT_NEAR(D(i), D_full(i), 1e-12);
+    EXPECT_GE(margin(i), 0.0);
+    if (I(i) != I_full(i)) EXPECT_LT(margin(i), 1e-9) << i;  // a tie
+    const Eigen::RowVector3d dir(g(rng), g(rng), g(rng));
+    P.row(i) += 0.999 * margin(i) * dir.normalized();
+    moved += margin(i) > 0.05;
+  }
+  EXPECT_GT(moved, n / 2);  // most points really moved
+  target.nearest(P, I_full, D_full);
+  for (int i = 0; i < n; ++i)
+    if (margin(i) > 1e-9) EXPECT_EQ(I(i), I_full(i)) << i;
+  // A subset of the rows: only those are written.
+  const std::vector<int> some = {3, 17, 1999};
+  Eigen::VectorXi J = Eigen::VectorXi::Constant(n, -7);
+  Eigen::VectorXd E = Eigen::VectorXd::Zero(n), M = Eigen::VectorXd::Zero(n);
+  target.nearest_with_margin(P, some, J, E, M);
+  for (int r : some) EXPECT_EQ(J(r), I_full(r));
+  EXPECT_EQ(J(4), -7);
+}
+
 TEST(Icp, ReportsNoOverlap) {
   const TriMesh m = ellipsoid();
   reg::IcpTarget target(moved(motion(0, Eigen::Vector3d::UnitX(), Eigen::Vector3d(100, 0, 0)), m.V), m.F);
