@@ -7,13 +7,18 @@
 namespace hand {
 
 std::vector<float> gaussian_blur(const Volume& v, double sigma_mm) {
+  return gaussian_blur(v, Eigen::Vector3d::Constant(sigma_mm));
+}
+
+std::vector<float> gaussian_blur(const Volume& v, const Eigen::Vector3d& sigma_mm) {
   std::vector<float> a(v.data);
-  if (!(sigma_mm > 0) || v.empty()) return a;
+  if (v.empty()) return a;
   std::vector<float> b(v.size());
   const int n[3] = {v.dims.x(), v.dims.y(), v.dims.z()};
   const std::size_t stride[3] = {1, static_cast<std::size_t>(n[0]), static_cast<std::size_t>(n[0]) * n[1]};
   for (int axis = 0; axis < 3; ++axis) {
-    const double s = sigma_mm / v.spacing[axis];
+    if (!(sigma_mm[axis] > 0)) continue;
+    const double s = sigma_mm[axis] / v.spacing[axis];
     const int r = std::max(1, static_cast<int>(std::ceil(3 * s)));
     std::vector<double> w(2 * r + 1);
     double sum = 0;

@@ -225,13 +225,25 @@ double sigma_of(const Volume& v, const ImageRefineOptions& o) {
   return o.sigma_mm < 0 ? v.spacing.minCoeff() : o.sigma_mm;
 }
 
+// The template's blur per axis. Trilinear interpolation of the pose scan at an offset f from
+// a voxel centre smooths by a variance of f (1 - f) voxels², 1/6 on average over f; the
+// template, sampled at voxel centres, gets that much more blur (match_interpolation), so
+// that the two are smoothed alike on average rather than the pose scan more.
+Eigen::Vector3d template_sigma(const Volume& v, const ImageRefineOptions& o) {
+  const double s = sigma_of(v, o);
+  Eigen::Vector3d sigma = Eigen::Vector3d::Constant(s);
+  if (o.match_interpolation)
+    for (int a = 0; a < 3; ++a) sigma[a] = std::sqrt(s * s + v.spacing[a] * v.spacing[a] / 6);
+  return sigma;
+}
+
 // Voxels lo..hi (inclusive, clipped to the grid) of v, blurred by sigma_mm (ImageRefineOptions):
 // the crop is grown by the kernel's reach first, so its values equal the whole volume's blur.
 // first: the crop's voxel (0, 0, 0) in v.
-Volume blurred_crop(const Volume& v, Eigen::Vector3i lo, Eigen::Vector3i hi, double sigma_mm,
+Volume blurred_crop(const Volume& v, Eigen::Vector3i lo, Eigen::Vector3i hi, const Eigen::Vector3d& sigma_mm,
                     Eigen::Vector3i* first = nullptr) {
   for (int a = 0; a < 3; ++a) {
-    const int pad = static_cast<int>(std::ceil(3 * sigma_mm / v.spacing[a])) + 1;
+    const int pad = static_cast<int>(std::ceil(3 * std::max(0.0, sigma_mm[a]) / v.spacing[a])) + 1;
     lo[a] = std::clamp(lo[a] - pad, 0, v.dims[a] - 1);
     hi[a] = std::clamp(hi[a] + pad, 0, v.dims[a] - 1);
   }
@@ -323,7 +335,7 @@ std::vector<ImageTemplate> image_templates(const Volume& mri, const Volume& labe
       d_each.push_back(distance_transform(n, f, labels.spacing));
     }
     Eigen::Vector3i shift;
-    const Volume blurred = blurred_crop(mri, lo, lo + n - Eigen::Vector3i::Ones(), sigma_of(mri, o), &shift);
+    const Volume blurred = blurred_crop(mri, lo, lo + n - Eigen::Vector3i::Ones(), template_sigma(mri, o), &shift);
     std::vector<Eigen::Vector3d> pts;
     std::vector<double> vals;
     std::vector<int> near;
@@ -441,7 +453,7 @@ Eigen::Isometry3d refine_with_image(const ImageTemplate& region, const Volume& p
   lo = lo.cwiseMax(0);
   hi = hi.cwiseMin(pose.dims - Eigen::Vector3i::Ones());
   Eigen::Vector3i first;
-  const Volume crop = blurred_crop(pose, lo, hi, sigma_of(pose, o), &first);
+  const Volume crop = blurred_crop(pose, lo, hi, Eigen::Vector3d::Constant(sigma_of(pose, o)), &first);
   // Only the box asked for: the crop's padding holds a blur clamped at the crop's edge.
   const Sampler S(crop, lo - first, hi - first);
   Evaluation e;

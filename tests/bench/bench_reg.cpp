@@ -241,15 +241,18 @@ int run_image(const Data& d) {
   int accepted = 0;
   for (const auto& pose : result)
     for (const auto& r : pose) accepted += r.image.accepted;
-  // $HAND_BENCH_VERBOSE: the bone poses worse than 1 degree, to stderr.
-  if (std::getenv("HAND_BENCH_VERBOSE"))
+  // $HAND_BENCH_VERBOSE: the bone poses worse than 1 degree (or than its value in degrees,
+  // when that is a positive number), to stderr.
+  if (const char* v = std::getenv("HAND_BENCH_VERBOSE")) {
+    const double worse = std::atof(v) > 0 ? std::atof(v) : 1.0;
     for (std::size_t p = 0, k = 0; p < d.poses.size(); ++p)
       for (std::size_t b = 0; b < d.sk.bones.size(); ++b, ++k)
-        if (rot[k] > 1)
+        if (rot[k] > worse)
           std::fprintf(stderr, "%s/%s: %.2f deg, %d voxels, residual %.3f -> %.3f, sigma %.2f deg %s\n",
                        d.poses[p].c_str(), d.sk.bones[b].name.c_str(), rot[k], result[p][b].image.samples,
                        result[p][b].image.residual_initial, result[p][b].image.residual_final,
                        result[p][b].image.sigma_deg, result[p][b].image.message.c_str());
+  }
   bench::report("reg-image", std::to_string(rot.size()) + " bone poses (27 x 11), 2 threads", sec,
                 fmt("templates %.2f s; from 1.5 deg / 0.2 mm off: rotation error median %.4f, max %.3f deg; "
                     "translation median %.4f mm",

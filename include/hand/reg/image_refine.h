@@ -51,6 +51,12 @@ struct ImageRefineOptions {
   /// pulled towards the voxel grid (on the phantom's fist at 0.5 mm voxels: median rotation
   /// error 0.25° unblurred, 0.09° at one voxel). < 0: one voxel (the smallest spacing).
   double sigma_mm = -1;
+  /// The neutral template, sampled at voxel centres, is blurred by a further h²/6 (variance,
+  /// h: the spacing along each axis): what trilinear interpolation of the pose scan adds on
+  /// average. Demo (12 poses at 0.5 mm, 297 bone poses), rotation error median / max:
+  /// without 0.098° / 1.29°, with 0.091° / 0.98°; on a noiseless phantom 0.079° / 1.09°
+  /// against 0.062° / 0.83°.
+  bool match_interpolation = true;
 };
 
 
