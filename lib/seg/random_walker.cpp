@@ -32,6 +32,16 @@ double edge_weight(const WalkerProblem& P, std::size_t v, std::size_t u, double 
   return std::max(kMinWeight, std::exp(-P.beta * g * g)) * inv_h2;
 }
 
+// The stencil products sit in the inner loop of every sweep; called out of line (as GCC chose
+// for some of them) they cost a fifth of the solve.
+#if defined(__GNUC__)
+#define HAND_ALWAYS_INLINE __attribute__((always_inline)) inline
+#define HAND_FLATTEN __attribute__((flatten))
+#else
+#define HAND_ALWAYS_INLINE inline
+#define HAND_FLATTEN
+#endif
+
 constexpr std::size_t kNoVoxel = static_cast<std::size_t>(-1);
 
 // Coarse levels' ELLPACK width: their rows have 6.3 entries on average, up to some 60. Measured
@@ -77,8 +87,8 @@ void for_each_edge(const WalkerProblem& P, const std::vector<int>& unknown, cons
 
 // One level of the system L_U x = b over its free voxels only (numbered so that neighbours
 // stay close in memory): per row its neighbour rows and their edge weights in ELLPACK form (an
-// empty slot points at a row past the end that holds 0), the diagonal, and the row's cell in
-// the level's box (for coarsening). No assembly, no row pointers. The fine level has 6 slots
+// empty slot points at a row past the end that holds 0), the diagonal, and (coarse levels) the
+// row's cell in the level's box. No assembly, no row pointers. The fine level has 6 slots
 // (slot s: axis s / 2, direction s % 2); coarse levels, whose rows have from 1 to some 60
 // neighbours, kCoarseWidth slots and the rest of a longer row in CSR (`more_*`). In floats
 // (T = float) half the memory traffic of double, which is what CG's time is; dot products
@@ -95,8 +105,9 @@ struct Stencil {
   std::vector<int> more_start, more_nb;  // coarse levels: a row's entries beyond `width` (CSR)
   std::vector<T> more_w;
   std::vector<T> diag, diag_inv;
+  std::vector<T> strongest;       // per row: its largest edge weight (for coarsening)
   std::vector<double> dirichlet;  // per row: its weight to seeds (the diagonal's part beyond its rows)
-  std::vector<std::array<int, 3>> cell;  // per row: its cell (i, j, k) in the level's box
+  std::vector<std::array<int, 3>> cell;  // coarse levels, per row: its cell (i, j, k) in the box
 
   std::vector<T> padded() const { return std::vector<T>(static_cast<std::size_t>(nu) + 1, T(0)); }
 
@@ -110,12 +121,12 @@ struct Stencil {
   }
 
   // sum_j w_ij x_j over row i's neighbours: width 6 (the fine level), or coarse
-  T offdiag6(int i, const T* X) const {
+  HAND_ALWAYS_INLINE T offdiag6(int i, const T* X) const {
     const int* n = nb.data() + static_cast<std::size_t>(i) * 6;
     const T* c = w.data() + static_cast<std::size_t>(i) * 6;
     return c[0] * X[n[0]] + c[1] * X[n[1]] + c[2] * X[n[2]] + c[3] * X[n[3]] + c[4] * X[n[4]] + c[5] * X[n[5]];
   }
-  T offdiag_coarse(int i, const T* X) const {
+  HAND_ALWAYS_INLINE T offdiag_coarse(int i, const T* X) const {
     static_assert(kCoarseWidth == 8, "unrolled for 8");
     const int* n = nb.data() + static_cast<std::size_t>(i) * 8;
     const T* c = w.data() + static_cast<std::size_t>(i) * 8;
@@ -135,21 +146,54 @@ struct Stencil {
     y[nu] = T(0);
   }
 
-  // One Gauss-Seidel sweep on L z = r in place, forward or in exactly the reverse order (so
-  // that a forward-backward pair is symmetric). A two-coloured level goes in row order: red
-  // rows, then black. Others visit their rows as four interleaved runs (row s of each quarter in
-  // turn), so that consecutive updates do not wait for each other through a neighbour.
-  void gauss_seidel(const std::vector<T>& r, std::vector<T>& z, bool forward) const {
-    if (width == 6)
-      sweep(r, z, forward, [this](int i, const T* X) { return offdiag6(i, X); });
-    else
-      sweep(r, z, forward, [this](int i, const T* X) { return offdiag_coarse(i, X); });
+  // acc_j += w_ij z_i over row i's neighbours j (an empty slot adds 0 to acc[nu]). With
+  // symmetric weights, scattering each row's final value leaves acc = sum_j w_ij z_j for every
+  // row, without a second pass over the stencil.
+  HAND_ALWAYS_INLINE void scatter6(int i, T zi, T* acc) const {
+    const int* n = nb.data() + static_cast<std::size_t>(i) * 6;
+    const T* c = w.data() + static_cast<std::size_t>(i) * 6;
+    for (int k = 0; k < 6; ++k) acc[n[k]] += c[k] * zi;
+  }
+  HAND_ALWAYS_INLINE void scatter_coarse(int i, T zi, T* acc) const {
+    const int* n = nb.data() + static_cast<std::size_t>(i) * 8;
+    const T* c = w.data() + static_cast<std::size_t>(i) * 8;
+    for (int k = 0; k < 8; ++k) acc[n[k]] += c[k] * zi;
+    for (int k = more_start[i]; k < more_start[i + 1]; ++k) acc[more_nb[k]] += more_w[k] * zi;
   }
 
-  template <class Offdiag>
-  void sweep(const std::vector<T>& r, std::vector<T>& z, bool forward, Offdiag&& off) const {
+  // One Gauss-Seidel sweep on L z = r in place, forward or in exactly the reverse order (so
+  // that a forward-backward pair is symmetric); with acc (zero on entry, nu + 1 values), also
+  // acc = sum_j w_ij z_j at the end (scatter6). A two-coloured level goes in row order: red
+  // rows, then black. Others visit their rows as four interleaved runs (row s of each quarter in
+  // turn), so that consecutive updates do not wait for each other through a neighbour.
+  void gauss_seidel(const std::vector<T>& r, std::vector<T>& z, bool forward,
+                    T* acc = nullptr) const {
     T* Z = z.data();
-    auto row = [&](int i) { Z[i] = diag_inv[i] * (r[i] + off(i, Z)); };
+    const T* R = r.data();
+    if (width == 6) {
+      if (acc)
+        visit(forward, [&](int i) {
+          const T zi = diag_inv[i] * (R[i] + offdiag6(i, Z));
+          Z[i] = zi;
+          scatter6(i, zi, acc);
+        });
+      else
+        visit(forward, [&](int i) { Z[i] = diag_inv[i] * (R[i] + offdiag6(i, Z)); });
+    } else {
+      if (acc)
+        visit(forward, [&](int i) {
+          const T zi = diag_inv[i] * (R[i] + offdiag_coarse(i, Z));
+          Z[i] = zi;
+          scatter_coarse(i, zi, acc);
+        });
+      else
+        visit(forward, [&](int i) { Z[i] = diag_inv[i] * (R[i] + offdiag_coarse(i, Z)); });
+    }
+  }
+
+  // row(i) for every row in a sweep's order
+  template <class Row>
+  HAND_FLATTEN void visit(bool forward, Row&& row) const {
     if (red > 0) {
       if (forward)
         for (int i = 0; i < nu; ++i) row(i);
@@ -184,7 +228,8 @@ struct Stencil {
 };
 
 // The fine level, and per class c < classes - 1 its right-hand side: b_i = the weights from
-// free voxel i to seeds of class c + 1.
+// free voxel i to seeds of class c + 1. One pass over the box that weighs each edge once, from
+// its lower end, and writes it into both of its rows.
 template <typename T>
 Stencil<T> fine_stencil(const WalkerProblem& P, const std::vector<int>& unknown, int nu, const double inv_h2[3],
                         std::vector<std::vector<T>>& rhs) {
@@ -194,103 +239,234 @@ Stencil<T> fine_stencil(const WalkerProblem& P, const std::vector<int>& unknown,
   L.nb.assign(static_cast<std::size_t>(nu) * 6, nu);
   L.w.assign(static_cast<std::size_t>(nu) * 6, T(0));
   L.dirichlet.assign(nu, 0.0);
-  L.cell.resize(nu);
-  std::vector<double> diag(nu, 0.0);
   const int systems = P.classes - 1;
-  std::vector<double> seeded(static_cast<std::size_t>(nu) * systems, 0.0);
-  for_each_edge(P, unknown, inv_h2, [&](int row, int slot, std::size_t u, double w) {
-    const std::size_t q = static_cast<std::size_t>(row) * 6 + slot;
-    diag[row] += w;
-    if (u == kNoVoxel) return;
-    if (unknown[u] >= 0) {
-      L.nb[q] = unknown[u];
-      L.w[q] = static_cast<T>(w);
-      return;
-    }
-    L.dirichlet[row] += w;
-    if (P.seeds[u] - 1 < systems) seeded[static_cast<std::size_t>(row) * systems + P.seeds[u] - 1] += w;
-  });
-  for (int k = 0, v = 0; k < P.dims.z(); ++k)
-    for (int j = 0; j < P.dims.y(); ++j)
-      for (int i = 0; i < P.dims.x(); ++i, ++v)
-        if (unknown[v] >= 0) L.cell[unknown[v]] = {i, j, k};
-  L.diag.assign(static_cast<std::size_t>(nu) + 1, T(0));
-  for (int i = 0; i < nu; ++i) L.diag[i] = static_cast<T>(diag[i]);
-  L.finish();
   rhs.assign(systems, L.padded());
-  for (int i = 0; i < nu; ++i)
-    for (int c = 0; c < systems; ++c) rhs[c][i] = static_cast<T>(seeded[static_cast<std::size_t>(i) * systems + c]);
+  const int nx = P.dims.x(), ny = P.dims.y(), nz = P.dims.z();
+  const std::ptrdiff_t stride[3] = {1, nx, static_cast<std::ptrdiff_t>(nx) * ny};
+  const int* seeds = P.seeds;
+  // Edge v-u (u = v + stride[a]) with its weight w; rv, ru: their rows or -1 (seeds).
+  auto edge = [&](int rv, int ru, int sv, int su, int a, double w) {
+    if (rv >= 0) {
+      if (ru >= 0) {
+        const std::size_t q = static_cast<std::size_t>(rv) * 6 + 2 * a + 1;
+        L.nb[q] = ru;
+        L.w[q] = static_cast<T>(w);
+      } else {
+        L.dirichlet[rv] += w;
+        if (su - 1 < systems) rhs[su - 1][rv] += static_cast<T>(w);
+      }
+    }
+    if (ru >= 0) {
+      if (rv >= 0) {
+        const std::size_t q = static_cast<std::size_t>(ru) * 6 + 2 * a;
+        L.nb[q] = rv;
+        L.w[q] = static_cast<T>(w);
+      } else {
+        L.dirichlet[ru] += w;
+        if (sv - 1 < systems) rhs[sv - 1][ru] += static_cast<T>(w);
+      }
+    }
+  };
+  for (int k = 0; k < nz; ++k)
+    for (int j = 0; j < ny; ++j) {
+      const std::size_t line =
+          nx * (static_cast<std::size_t>(j) + static_cast<std::size_t>(ny) * k);
+      const bool up_y = j + 1 < ny, up_z = k + 1 < nz;
+      for (int i = 0; i < nx; ++i) {
+        const std::size_t v = line + i;
+        const int sv = seeds[v];
+        if (sv < 0) continue;
+        const int rv = unknown[v];
+        const bool up[3] = {i + 1 < nx, up_y, up_z};
+        for (int a = 0; a < 3; ++a) {
+          if (!up[a]) continue;
+          const std::size_t u = v + stride[a];
+          const int su = seeds[u];
+          if (su < 0) continue;
+          const int ru = unknown[u];
+          if (rv < 0 && ru < 0) continue;
+          edge(rv, ru, sv, su, a, edge_weight(P, v, u, inv_h2[a]));
+        }
+      }
+    }
+  // The diagonal: the row's weights to seeds and its stored (rounded) weights to free rows.
+  L.diag.assign(static_cast<std::size_t>(nu) + 1, T(0));
+  L.strongest.resize(nu);
+  for (int i = 0; i < nu; ++i) {
+    const T* c = L.w.data() + static_cast<std::size_t>(i) * 6;
+    double dg = L.dirichlet[i];
+    T top = T(0);
+    for (int k = 0; k < 6; ++k) {
+      dg += c[k];
+      top = std::max(top, c[k]);
+    }
+    L.diag[i] = static_cast<T>(dg);
+    L.strongest[i] = top;
+  }
+  L.finish();
   return L;
+}
+
+// An aggregation of a level's rows into the next level's: coarse row I holds the rows
+// members[first[I]] .. members[first[I + 1] - 1]; coarse rows go in the raster order of their
+// 2x2x2 blocks (which keeps neighbours close), and within a block by their first member.
+struct Aggregation {
+  int n = 0;
+  std::vector<int> agg;  // fine row -> coarse row
+  std::vector<int> first{0}, members;
+  std::vector<std::array<int, 3>> cell;  // per coarse row: its block's coordinates
+
+  // The components of a block's rows (`rows[0..m)`, parent[] their union-find forest whose
+  // roots are each component's first row) become coarse rows of cell b.
+  void add_block(const int* rows, int* parent, int m, const std::array<int, 3>& b) {
+    auto find = [&](int t) {
+      while (parent[t] != t) t = parent[t] = parent[parent[t]];
+      return t;
+    };
+    for (int t = 0; t < m; ++t) {
+      if (find(t) != t) continue;
+      for (int s = t; s < m; ++s)
+        if (find(s) == t) {
+          agg[rows[s]] = n;
+          members.push_back(rows[s]);
+        }
+      first.push_back(static_cast<int>(members.size()));
+      cell.push_back(b);
+      ++n;
+    }
+  }
+};
+
+// Joins t and s in a union-find forest whose roots stay their trees' smallest element.
+inline void unite(int* parent, int t, int s) {
+  auto find = [&](int x) {
+    while (parent[x] != x) x = parent[x] = parent[parent[x]];
+    return x;
+  };
+  const int a = find(t), b = find(s);
+  if (a != b) parent[std::max(a, b)] = std::min(a, b);
+}
+
+// Aggregates: the rows of each 2x2x2 block of cells, split into the components that its strong
+// edges join (w_ij >= strength * the larger of the two rows' largest weights), so that no
+// aggregate straddles an intensity edge, which a coarse constant cannot represent.
+//
+// The fine level, on its voxel grid (unknown: voxel -> row or -1): a block's voxels and its 12
+// edges are at fixed offsets, an edge's weight sits in its lower end's +a slot.
+template <typename T>
+Aggregation aggregate_grid(const Stencil<T>& F, const std::vector<int>& unknown, double strength) {
+  const Eigen::Vector3i d = F.dims, c((d.array() + 1) / 2);
+  const std::vector<T>& strongest = F.strongest;
+  Aggregation A;
+  A.agg.assign(F.nu, -1);
+  A.members.reserve(F.nu);
+  A.first.reserve(F.nu / 4 + 2);
+  A.cell.reserve(F.nu / 4 + 1);
+  const std::size_t sy = d.x(), sz = static_cast<std::size_t>(d.x()) * d.y();
+  for (int bk = 0; bk < c.z(); ++bk)
+    for (int bj = 0; bj < c.y(); ++bj)
+      for (int bi = 0; bi < c.x(); ++bi) {
+        int row[8], local[8], parent[8], m = 0;  // local: the block's voxel -> its place in row[]
+        for (int l = 0; l < 8; ++l) {
+          const int i = 2 * bi + (l & 1), j = 2 * bj + (l >> 1 & 1), k = 2 * bk + (l >> 2);
+          local[l] = -1;
+          if (i >= d.x() || j >= d.y() || k >= d.z()) continue;
+          const int r = unknown[i + sy * j + sz * k];
+          if (r < 0) continue;
+          local[l] = m;
+          parent[m] = m;
+          row[m++] = r;
+        }
+        if (m == 0) continue;
+        for (int a = 0; a < 3; ++a)
+          for (int l = 0; l < 8; ++l) {
+            const int h = l | 1 << a;
+            if (h == l || local[l] < 0 || local[h] < 0) continue;
+            const int r = row[local[l]], u = row[local[h]];
+            const T w = F.w[static_cast<std::size_t>(r) * 6 + 2 * a + 1];
+            if (w < strength * std::max(strongest[r], strongest[u])) continue;
+            unite(parent, local[l], local[h]);
+          }
+        A.add_block(row, parent, m, {bi, bj, bk});
+      }
+  return A;
+}
+
+// Coarse levels: rows grouped by block (counting sort over their cells).
+template <typename T>
+Aggregation aggregate_cells(const Stencil<T>& F, double strength) {
+  const Eigen::Vector3i c((F.dims.array() + 1) / 2);
+  const std::size_t blocks = static_cast<std::size_t>(c.x()) * c.y() * c.z();
+  std::vector<int> block(F.nu), start(blocks + 1, 0), order(F.nu), local(F.nu);
+  for (int r = 0; r < F.nu; ++r) {
+    const std::array<int, 3>& v = F.cell[r];
+    block[r] = static_cast<int>(v[0] / 2 + c.x() * (static_cast<std::size_t>(v[1] / 2) + static_cast<std::size_t>(c.y()) * (v[2] / 2)));
+    ++start[block[r] + 1];
+  }
+  for (std::size_t b = 0; b < blocks; ++b) start[b + 1] += start[b];
+  {
+    std::vector<int> fill(start.begin(), start.end() - 1);
+    for (int r = 0; r < F.nu; ++r) order[fill[block[r]]++] = r;
+  }
+  const std::vector<T>& strongest = F.strongest;
+  Aggregation A;
+  A.agg.assign(F.nu, -1);
+  A.members.reserve(F.nu);
+  std::vector<int> parent;
+  for (std::size_t b = 0; b < blocks; ++b) {
+    const int* rows = order.data() + start[b];
+    const int m = start[b + 1] - start[b];
+    if (m == 0) continue;
+    parent.resize(m);
+    for (int t = 0; t < m; ++t) {
+      local[rows[t]] = t;
+      parent[t] = t;
+    }
+    for (int t = 0; t < m; ++t) {
+      const int r = rows[t];
+      F.for_each_entry(r, [&](int u, T w) {
+        if (u >= F.nu || u < r || block[u] != block[r]) return;
+        if (w < strength * std::max(strongest[r], strongest[u])) return;
+        unite(parent.data(), t, local[u]);
+      });
+    }
+    const int bi = static_cast<int>(b % c.x()), bj = static_cast<int>(b / c.x() % c.y()),
+              bk = static_cast<int>(b / (static_cast<std::size_t>(c.x()) * c.y()));
+    A.add_block(rows, parent.data(), m, {bi, bj, bk});
+  }
+  return A;
 }
 
 // The Galerkin coarse level A_c = P^T A P of an aggregation (P: piecewise constant on each
 // aggregate): an edge between two aggregates is the sum of the fine edges between them, so the
 // coarse operator is again a weighted graph Laplacian plus the seeds' weights on its diagonal.
-// Aggregates: the rows of each 2x2x2 block of cells, split into the components that its strong
-// edges join (w_ij >= strength * the larger of the two rows' largest weights), so that no
-// aggregate straddles an intensity edge, which a coarse constant cannot represent.
-// agg: fine row -> coarse row.
 template <typename T>
-Stencil<T> coarsen(const Stencil<T>& F, double strength, std::vector<int>& agg) {
-  const Eigen::Vector3i c((F.dims.array() + 1) / 2);
-  std::vector<int> block(F.nu);
-  for (int r = 0; r < F.nu; ++r) {
-    const std::array<int, 3>& v = F.cell[r];
-    block[r] = static_cast<int>(v[0] / 2 + c.x() * (static_cast<std::size_t>(v[1] / 2) + static_cast<std::size_t>(c.y()) * (v[2] / 2)));
-  }
-  std::vector<T> strongest(F.nu, T(0));
-  for (int r = 0; r < F.nu; ++r)
-    F.for_each_entry(r, [&](int, T w) { strongest[r] = std::max(strongest[r], w); });
-  // Union-find within each block over its strong edges.
-  std::vector<int> parent(F.nu);
-  for (int r = 0; r < F.nu; ++r) parent[r] = r;
-  auto find = [&](int r) {
-    while (parent[r] != r) r = parent[r] = parent[parent[r]];
-    return r;
-  };
-  for (int r = 0; r < F.nu; ++r)
-    F.for_each_entry(r, [&](int u, T w) {
-      if (u >= F.nu || u < r || block[u] != block[r]) return;
-      if (w < strength * std::max(strongest[r], strongest[u])) return;
-      const int a = find(r), b = find(u);
-      if (a != b) parent[std::max(a, b)] = std::min(a, b);
-    });
-  // Coarse rows in the order their first fine row comes, which keeps the fine rows' locality.
+Stencil<T> galerkin(const Stencil<T>& F, Aggregation& A) {
   Stencil<T> C;
-  C.dims = c;
-  agg.assign(F.nu, -1);
-  C.cell.reserve(F.nu / 4 + 1);
-  for (int r = 0; r < F.nu; ++r) {
-    const int root = find(r);
-    if (agg[root] < 0) {
-      agg[root] = C.nu++;
-      const std::array<int, 3>& v = F.cell[r];
-      C.cell.push_back({v[0] / 2, v[1] / 2, v[2] / 2});
-    }
-    agg[r] = agg[root];
-  }
-  // Fine rows grouped by coarse row (counting sort).
-  std::vector<int> first(C.nu + 1, 0), members(F.nu);
-  for (int r = 0; r < F.nu; ++r) ++first[agg[r] + 1];
-  for (int I = 0; I < C.nu; ++I) first[I + 1] += first[I];
-  {
-    std::vector<int> fill(first.begin(), first.end() - 1);
-    for (int r = 0; r < F.nu; ++r) members[fill[agg[r]]++] = r;
-  }
-  // Coarse rows' neighbour lists: merge the fine edges leaving each aggregate.
-  std::vector<int> slot_of(C.nu, -1), adj_j, adj_start(1, 0);
-  std::vector<double> adj_w;
-  adj_j.reserve(static_cast<std::size_t>(C.nu) * 8);
-  adj_w.reserve(static_cast<std::size_t>(C.nu) * 8);
+  C.nu = A.n;
+  C.dims = (F.dims.array() + 1) / 2;
+  C.cell = std::move(A.cell);
+  const int W = kCoarseWidth;
+  C.width = W;
+  C.nb.assign(static_cast<std::size_t>(C.nu) * W, C.nu);
+  C.w.assign(static_cast<std::size_t>(C.nu) * W, T(0));
+  C.more_start.assign(static_cast<std::size_t>(C.nu) + 1, 0);
+  C.diag.assign(static_cast<std::size_t>(C.nu) + 1, T(0));
   C.dirichlet.assign(C.nu, 0.0);
+  C.strongest.assign(C.nu, T(0));
+  // A coarse row's neighbours: merge the fine edges leaving its aggregate.
+  std::vector<int> slot_of(C.nu, -1), adj_j;
+  std::vector<double> adj_w;
   for (int I = 0; I < C.nu; ++I) {
-    const int at = adj_start.back();
-    for (int e = first[I]; e < first[I + 1]; ++e) {
-      const int r = members[e];
-      C.dirichlet[I] += F.dirichlet[r];
+    adj_j.clear();
+    adj_w.clear();
+    double dirichlet = 0;
+    for (int e = A.first[I]; e < A.first[I + 1]; ++e) {
+      const int r = A.members[e];
+      dirichlet += F.dirichlet[r];
       F.for_each_entry(r, [&](int u, T w) {
         if (u >= F.nu) return;
-        const int J = agg[u];
+        const int J = A.agg[u];
         if (J == I) return;
         if (slot_of[J] < 0) {
           slot_of[J] = static_cast<int>(adj_j.size());
@@ -300,30 +476,23 @@ Stencil<T> coarsen(const Stencil<T>& F, double strength, std::vector<int>& agg) 
         adj_w[slot_of[J]] += w;
       });
     }
-    for (std::size_t k = at; k < adj_j.size(); ++k) slot_of[adj_j[k]] = -1;
-    adj_start.push_back(static_cast<int>(adj_j.size()));
-  }
-  // ELLPACK of kCoarseWidth slots, the rest of the longer rows in CSR.
-  const int W = kCoarseWidth;
-  C.width = W;
-  C.nb.assign(static_cast<std::size_t>(C.nu) * W, C.nu);
-  C.w.assign(static_cast<std::size_t>(C.nu) * W, T(0));
-  C.more_start.assign(static_cast<std::size_t>(C.nu) + 1, 0);
-  C.diag.assign(static_cast<std::size_t>(C.nu) + 1, T(0));
-  for (int I = 0; I < C.nu; ++I) {
-    double dg = C.dirichlet[I];
-    for (int k = adj_start[I], m = 0; k < adj_start[I + 1]; ++k, ++m) {
-      if (m < W) {
-        C.nb[static_cast<std::size_t>(I) * W + m] = adj_j[k];
-        C.w[static_cast<std::size_t>(I) * W + m] = static_cast<T>(adj_w[k]);
+    // ELLPACK of kCoarseWidth slots, the rest of the longer rows in CSR.
+    double dg = dirichlet;
+    for (std::size_t k = 0; k < adj_j.size(); ++k) {
+      slot_of[adj_j[k]] = -1;
+      if (k < static_cast<std::size_t>(W)) {
+        C.nb[static_cast<std::size_t>(I) * W + k] = adj_j[k];
+        C.w[static_cast<std::size_t>(I) * W + k] = static_cast<T>(adj_w[k]);
       } else {
         C.more_nb.push_back(adj_j[k]);
         C.more_w.push_back(static_cast<T>(adj_w[k]));
       }
+      C.strongest[I] = std::max(C.strongest[I], static_cast<T>(adj_w[k]));
       dg += adj_w[k];
     }
     C.more_start[I + 1] = static_cast<int>(C.more_nb.size());
     C.diag[I] = static_cast<T>(dg);
+    C.dirichlet[I] = dirichlet;
   }
   C.finish();
   return C;
@@ -342,120 +511,6 @@ constexpr double kStalledCoarsening = 0.5;
 // 359; 0.5, 220 but 1.5 times the time (slow coarsening); plain 2x2x2 blocks (0), 1251; the
 // smaller of the two largest weights instead (at 0.25), 501.
 constexpr double kStrength = 0.25;
-
-// Symmetric V-cycle of the aggregation hierarchy as CG's preconditioner z = M^{-1} r: one
-// forward Gauss-Seidel sweep, the coarse correction, one backward sweep (so M is symmetric
-// positive definite), down to a level solved by sparse Cholesky. Measured against the
-// alternatives: two sweeps each way cut the iterations by a third at more than their cost; a
-// W-cycle (two coarse corrections) left the iterations unchanged; over-correcting (1.3 to 1.8
-// times the coarse correction) raised them; symmetric Gauss-Seidel sweeps instead of the direct
-// solve at the coarsest level, 1.3-1.5 times the iterations.
-template <typename T>
-class Multigrid {
- public:
-  Multigrid(const Stencil<T>& fine, int coarsest) : fine_(fine) {
-    levels_.reserve(32);  // f points into it (a level at most halves: 2^32 rows)
-    const Stencil<T>* f = &fine_;
-    while (f->nu > coarsest && f->dims.maxCoeff() > 1 && levels_.size() < 32) {
-      levels_.emplace_back();
-      Level& l = levels_.back();
-      l.A = coarsen(*f, kStrength, l.agg);
-      const bool stalled = l.A.nu > kStalledCoarsening * f->nu;
-      f = &l.A;
-      if (stalled) break;
-    }
-    const Stencil<T>& c = *f;
-    std::vector<Eigen::Triplet<double>> trip;
-    double largest = 0;
-    for (int i = 0; i < c.nu; ++i) {
-      // The diagonal from the same rounded weights as the off-diagonals, in double: rows of a
-      // part without seeds then sum to 0 to round-off, which the pivots below show.
-      double dg = c.dirichlet.empty() ? static_cast<double>(c.diag[i]) : c.dirichlet[i];
-      c.for_each_entry(i, [&](int j, T w) {
-        if (j >= c.nu) return;
-        trip.emplace_back(i, j, -static_cast<double>(w));
-        if (!c.dirichlet.empty()) dg += w;
-      });
-      trip.emplace_back(i, i, dg);
-      largest = std::max(largest, dg);
-    }
-    Eigen::SparseMatrix<double> D(c.nu, c.nu);
-    D.setFromTriplets(trip.begin(), trip.end());
-    coarse_.compute(D);
-    // A part of the domain without seeds makes L_U singular (its block has zero right-hand
-    // side, and CG leaves it at its start); so is its coarsest block, whose inverse would blow
-    // up round-off there. Such problems take the Jacobi preconditioner (usable() false).
-    usable_ = coarse_.info() == Eigen::Success;
-    if (usable_) {
-      const Eigen::VectorXd pivots = coarse_.matrixL().nestedExpression().diagonal();
-      usable_ = pivots.size() == 0 || pivots.array().square().minCoeff() > 1e-10 * largest;
-    }
-    rhs_.resize(levels_.size() + 1);
-    cor_.resize(levels_.size() + 1);
-    for (std::size_t l = 1; l <= levels_.size(); ++l) {
-      rhs_[l] = level(l).padded();
-      cor_[l] = level(l).padded();
-    }
-  }
-
-  bool usable() const { return usable_; }
-
-  void precondition(const std::vector<T>& r, std::vector<T>& z) { cycle(0, r, z); }
-
- private:
-  struct Level {
-    Stencil<T> A;
-    std::vector<int> agg;  // the finer level's row -> this level's row
-  };
-  const Stencil<T>& level(std::size_t l) const { return l == 0 ? fine_ : levels_[l - 1].A; }
-
-  void cycle(std::size_t l, const std::vector<T>& r, std::vector<T>& z) {
-    const Stencil<T>& A = level(l);
-    if (l == levels_.size()) {
-      Eigen::VectorXd b(A.nu);
-      for (int i = 0; i < A.nu; ++i) b[i] = r[i];
-      const Eigen::VectorXd x = coarse_.solve(b);
-      for (int i = 0; i < A.nu; ++i) z[i] = static_cast<T>(x[i]);
-      z[A.nu] = T(0);
-      return;
-    }
-    const std::vector<int>& agg = levels_[l].agg;
-    std::vector<T>& rc = rhs_[l + 1];
-    std::vector<T>& zc = cor_[l + 1];
-    std::fill(rc.begin(), rc.end(), T(0));
-    if (A.red > 0 && A.width == 6) {
-      // Red-black from z = 0: the red rows need no neighbours, and the black rows' residuals
-      // are 0 after their update, so only the red rows' residuals are restricted (summed over
-      // each aggregate).
-      for (int i = 0; i < A.red; ++i) z[i] = A.diag_inv[i] * r[i];
-      for (int i = A.red; i < A.nu; ++i) z[i] = A.diag_inv[i] * (r[i] + A.offdiag6(i, z.data()));
-      for (int i = 0; i < A.red; ++i) rc[agg[i]] += r[i] - (A.diag[i] * z[i] - A.offdiag6(i, z.data()));
-      cycle(l + 1, rc, zc);
-      // Backward: the black rows' update does not read their own values, so only the red rows
-      // take the correction before it.
-      for (int i = 0; i < A.red; ++i) z[i] += zc[agg[i]];
-    } else {
-      std::fill(z.begin(), z.end(), T(0));
-      A.gauss_seidel(r, z, true);
-      auto restrict_residual = [&](auto off) {
-        for (int i = 0; i < A.nu; ++i) rc[agg[i]] += r[i] - (A.diag[i] * z[i] - off(i, z.data()));
-      };
-      if (A.width == 6)
-        restrict_residual([&A](int i, const T* X) { return A.offdiag6(i, X); });
-      else
-        restrict_residual([&A](int i, const T* X) { return A.offdiag_coarse(i, X); });
-      cycle(l + 1, rc, zc);
-      for (int i = 0; i < A.nu; ++i) z[i] += zc[agg[i]];
-    }
-    A.gauss_seidel(r, z, false);
-  }
-
-  const Stencil<T>& fine_;
-  std::vector<Level> levels_;
-  Eigen::SimplicialLLT<Eigen::SparseMatrix<double>> coarse_;
-  bool usable_ = true;
-  std::vector<std::vector<T>> rhs_, cor_;
-};
 
 // sum_{i < n} term(i) in double, in four interleaved partial sums: one sum is a chain of
 // dependent additions, which made CG's dot products a third of its time.
@@ -478,12 +533,210 @@ double dot(const std::vector<T>& a, const std::vector<T>& b) {
   return sum(a.size(), [&](std::size_t i) { return static_cast<double>(a[i]) * b[i]; });
 }
 
-// Preconditioned CG on L x = b from x (in place), z = M^{-1} r by precondition(r, z); returns
-// iterations, sets the relative residual |b - L x| / |b| (Eigen's definition, so tolerances
-// mean the same as before).
-template <typename T, class Precondition>
+// Symmetric V-cycle of the aggregation hierarchy as CG's preconditioner z = M^{-1} r: one
+// forward Gauss-Seidel sweep, the coarse correction, one backward sweep (so M is symmetric
+// positive definite), down to a level solved by sparse Cholesky. Measured against the
+// alternatives: two sweeps each way cut the iterations by a third at more than their cost; a
+// W-cycle (two coarse corrections) left the iterations unchanged; over-correcting (1.3 to 1.8
+// times the coarse correction) raised them; symmetric Gauss-Seidel sweeps instead of the direct
+// solve at the coarsest level, 1.3-1.5 times the iterations.
+template <typename T>
+class Multigrid {
+ public:
+  // fine: the voxel grid's level, unknown: its voxel -> row map
+  Multigrid(const Stencil<T>& fine, const std::vector<int>& unknown, int coarsest) : fine_(fine) {
+    levels_.reserve(32);  // f points into it (a level at most halves: 2^32 rows)
+    const Stencil<T>* f = &fine_;
+    while (f->nu > coarsest && f->dims.maxCoeff() > 1 && levels_.size() < 32) {
+      Aggregation a =
+          f == &fine_ ? aggregate_grid(*f, unknown, kStrength) : aggregate_cells(*f, kStrength);
+      levels_.emplace_back();
+      Level& l = levels_.back();
+      l.A = galerkin(*f, a);
+      l.agg = std::move(a.agg);
+      const bool stalled = l.A.nu > kStalledCoarsening * f->nu;
+      f = &l.A;
+      if (stalled) break;
+    }
+    const Stencil<T>& c = *f;
+    // The lower triangle (all the factorisation reads), column by column, straight into CSC.
+    Eigen::SparseMatrix<double> D(c.nu, c.nu);
+    std::vector<int> nnz(c.nu, 1);
+    for (int i = 0; i < c.nu; ++i)
+      c.for_each_entry(i, [&](int j, T) { nnz[i] += j < c.nu && j > i; });
+    D.reserve(nnz);
+    double largest = 0;
+    std::vector<std::pair<int, double>> col;
+    for (int i = 0; i < c.nu; ++i) {
+      // The diagonal from the same rounded weights as the off-diagonals, in double: rows of a
+      // part without seeds then sum to 0 to round-off, which the pivots below show.
+      double dg = c.dirichlet[i];
+      col.clear();
+      c.for_each_entry(i, [&](int j, T w) {
+        if (j >= c.nu) return;
+        dg += w;
+        if (j > i) col.emplace_back(j, -static_cast<double>(w));
+      });
+      std::sort(col.begin(), col.end());
+      D.insert(i, i) = dg;
+      for (const auto& [j, v] : col) D.insert(j, i) = v;
+      largest = std::max(largest, dg);
+    }
+    D.makeCompressed();
+    coarse_.compute(D);
+    // A part of the domain without seeds makes L_U singular (its block has zero right-hand
+    // side, and CG leaves it at its start); so is its coarsest block, whose inverse would blow
+    // up round-off there. Such problems take the Jacobi preconditioner (usable() false).
+    usable_ = coarse_.info() == Eigen::Success;
+    b_.resize(c.nu);
+    x_.resize(c.nu);
+    if (usable_) {
+      const Eigen::VectorXd pivots = coarse_.matrixL().nestedExpression().diagonal();
+      usable_ = pivots.size() == 0 || pivots.array().square().minCoeff() > 1e-10 * largest;
+    }
+    rhs_.resize(levels_.size() + 1);
+    cor_.resize(levels_.size() + 1);
+    acc_.resize(levels_.size() + 1);
+    for (std::size_t l = 0; l <= levels_.size(); ++l) {
+      if (l > 0) rhs_[l] = level(l).padded();
+      if (l > 0) cor_[l] = level(l).padded();
+      if (l < levels_.size()) acc_[l] = level(l).padded();
+    }
+  }
+
+  bool usable() const { return usable_; }
+
+  // z = M^{-1} r; returns r.z
+  double precondition(const std::vector<T>& r, std::vector<T>& z) { return cycle(0, r, z); }
+
+  // e = P A_c^{-1} P^T r: the exact solve on the coarsest level of the restricted residual,
+  // prolonged (P: piecewise constant through every level's aggregates). Added to x it makes the
+  // error A-orthogonal to the coarsest space, the best start that space offers.
+  void coarse_correction(const std::vector<T>& r, std::vector<T>& e) {
+    const std::size_t L = levels_.size();
+    if (L == 0) {
+      solve_coarsest(r, e);
+      return;
+    }
+    for (std::size_t l = 0; l < L; ++l) {
+      const std::vector<T>& fine = l == 0 ? r : rhs_[l];
+      std::vector<T>& coarse = rhs_[l + 1];
+      const std::vector<int>& agg = levels_[l].agg;
+      std::fill(coarse.begin(), coarse.end(), T(0));
+      for (int i = 0; i < level(l).nu; ++i) coarse[agg[i]] += fine[i];
+    }
+    solve_coarsest(rhs_[L], cor_[L]);
+    for (std::size_t l = L; l-- > 0;) {
+      std::vector<T>& fine = l == 0 ? e : cor_[l];
+      const std::vector<int>& agg = levels_[l].agg;
+      for (int i = 0; i < level(l).nu; ++i) fine[i] = cor_[l + 1][agg[i]];
+      fine[level(l).nu] = T(0);
+    }
+  }
+
+  // On a red-black fine level the cycle ends with the red rows' update, which leaves them no
+  // residual: (L z)_i = r_i there, so CG gets L z for the price of the black rows.
+  bool red_rows_exact() const { return fine_.red > 0 && fine_.width == 6 && !levels_.empty(); }
+
+ private:
+  struct Level {
+    Stencil<T> A;
+    std::vector<int> agg;  // the finer level's row -> this level's row
+  };
+  const Stencil<T>& level(std::size_t l) const { return l == 0 ? fine_ : levels_[l - 1].A; }
+
+  // returns r.z on the fine level (0 on the others)
+  double cycle(std::size_t l, const std::vector<T>& r, std::vector<T>& z) {
+    const Stencil<T>& A = level(l);
+    if (l == levels_.size()) {
+      solve_coarsest(r, z);
+      return l == 0 ? dot(r, z) : 0.0;
+    }
+    const std::vector<int>& agg = levels_[l].agg;
+    std::vector<T>& rc = rhs_[l + 1];
+    std::vector<T>& zc = cor_[l + 1];
+    T* acc = acc_[l].data();
+    T* Z = z.data();
+    std::fill(rc.begin(), rc.end(), T(0));
+    if (A.red > 0 && A.width == 6) {
+      // Red-black from z = 0: the red rows need no neighbours, and the black rows' residuals
+      // are 0 after their update, so only the red rows' residuals are restricted (summed over
+      // each aggregate): r_i - (d_i z_i - sum_j w_ij z_j) = sum_j w_ij z_j, which the black rows'
+      // update scatters to them.
+      const int red = A.red;
+      for (int i = 0; i < red; ++i) {
+        Z[i] = A.diag_inv[i] * r[i];
+        acc[i] = T(0);
+      }
+      for (int i = red; i < A.nu; ++i) {
+        const T zi = A.diag_inv[i] * (r[i] + A.offdiag6(i, Z));
+        Z[i] = zi;
+        A.scatter6(i, zi, acc);
+      }
+      for (int i = 0; i < red; ++i) rc[agg[i]] += acc[i];
+      cycle(l + 1, rc, zc);
+      // Backward: the black rows' update does not read their own values, so only the red rows
+      // take the correction before it; then the black rows, whose update scatters the red rows'
+      // sums, then the red ones (the reverse of the forward sweep: within a colour the order
+      // does not matter).
+      for (int i = 0; i < red; ++i) {
+        Z[i] += zc[agg[i]];
+        acc[i] = T(0);
+      }
+      double rz = 0;
+      for (int i = red; i < A.nu; ++i) {
+        const T zi = A.diag_inv[i] * (r[i] + A.offdiag6(i, Z));
+        Z[i] = zi;
+        A.scatter6(i, zi, acc);
+        rz += static_cast<double>(r[i]) * zi;
+      }
+      rz += sum(red, [&](std::size_t i) {
+        Z[i] = A.diag_inv[i] * (r[i] + acc[i]);
+        return static_cast<double>(r[i]) * Z[i];
+      });
+      Z[A.nu] = T(0);
+      return rz;
+    }
+    // Forward from z = 0, scattering W z, so that the residual r - (D z - W z) needs no
+    // second pass over the stencil.
+    std::fill(z.begin(), z.end(), T(0));
+    std::fill(acc_[l].begin(), acc_[l].end(), T(0));
+    A.gauss_seidel(r, z, true, acc);
+    for (int i = 0; i < A.nu; ++i) rc[agg[i]] += r[i] - A.diag[i] * Z[i] + acc[i];
+    cycle(l + 1, rc, zc);
+    for (int i = 0; i < A.nu; ++i) Z[i] += zc[agg[i]];
+    A.gauss_seidel(r, z, false);
+    return l == 0 ? dot(r, z) : 0.0;
+  }
+
+  void solve_coarsest(const std::vector<T>& r, std::vector<T>& z) {
+    const int n = level(levels_.size()).nu;
+    for (int i = 0; i < n; ++i) b_[i] = r[i];
+    x_ = coarse_.solve(b_);
+    for (int i = 0; i < n; ++i) z[i] = static_cast<T>(x_[i]);
+    z[n] = T(0);
+  }
+
+  const Stencil<T>& fine_;
+  std::vector<Level> levels_;
+  Eigen::VectorXd b_, x_;  // the coarsest level's right-hand side and solution
+  Eigen::SimplicialLLT<Eigen::SparseMatrix<double>> coarse_;
+  bool usable_ = true;
+  // per level: restricted residual, correction, scattered sums
+  std::vector<std::vector<T>> rhs_, cor_, acc_;
+};
+
+// Preconditioned CG on L x = b from x (in place), z = M^{-1} r and r.z by precondition(r, z);
+// returns iterations, sets the relative residual |b - L x| / |b| (Eigen's definition, so
+// tolerances mean the same as before). start(r, e), if it returns true, has put a correction
+// of x for the residual r into e, which CG adds to x before its first iteration. red_exact: the
+// preconditioner leaves (L z)_i = r_i on the red rows [0, L.red) (Multigrid::red_rows_exact),
+// so that q = L p comes from the recurrence q = L z + beta q with L z computed on the black rows
+// only, fused with the update of p; otherwise q = L p by a full product.
+template <typename T, class Precondition, class Start>
 int stencil_cg(const Stencil<T>& L, const std::vector<T>& b, std::vector<T>& x, double tolerance,
-               int max_iterations, Precondition&& precondition, double& residual) {
+               int max_iterations, Precondition&& precondition, Start&& start, bool red_exact,
+               double& residual) {
   const double bnorm2 = dot(b, b);
   if (bnorm2 == 0) {
     std::fill(x.begin(), x.end(), T(0));
@@ -494,20 +747,44 @@ int stencil_cg(const Stencil<T>& L, const std::vector<T>& b, std::vector<T>& x, 
   std::vector<T> r = L.padded(), z = L.padded(), p = L.padded(), q = L.padded();
   L.apply(x, q);
   for (std::size_t i = 0; i < n; ++i) r[i] = b[i] - q[i];
+  if (start(r, z)) {
+    for (std::size_t i = 0; i < n; ++i) x[i] += z[i];
+    L.apply(x, q);
+    for (std::size_t i = 0; i < n; ++i) r[i] = b[i] - q[i];
+  }
   double rr = dot(r, r);
   const double threshold = tolerance * tolerance * bnorm2;
   if (rr <= threshold) {
     residual = std::sqrt(rr / bnorm2);
     return 0;
   }
-  precondition(r, z);
-  p = z;
-  double rz = dot(r, z);
+  std::fill(q.begin(), q.end(), T(0));
+  double rz = precondition(r, z), beta = 0;
   int it = 0;
   while (it < max_iterations) {
-    L.apply(p, q);
-    const double alpha = rz / dot(p, q);
-    const T a = static_cast<T>(alpha);
+    // p = z + beta p, q = L p
+    const T bt = static_cast<T>(beta);
+    double pq;
+    if (red_exact) {
+      const int red = L.red;
+      const T* Z = z.data();
+      pq = sum(red, [&](std::size_t i) {
+             p[i] = z[i] + bt * p[i];
+             q[i] = r[i] + bt * q[i];
+             return static_cast<double>(p[i]) * q[i];
+           }) +
+           sum(L.nu - red, [&](std::size_t k) {
+             const int i = red + static_cast<int>(k);
+             p[i] = z[i] + bt * p[i];
+             q[i] = (L.diag[i] * z[i] - L.offdiag6(i, Z)) + bt * q[i];
+             return static_cast<double>(p[i]) * q[i];
+           });
+    } else {
+      for (std::size_t i = 0; i < n; ++i) p[i] = z[i] + bt * p[i];
+      L.apply(p, q);
+      pq = dot(p, q);
+    }
+    const T a = static_cast<T>(rz / pq);
     rr = sum(n, [&](std::size_t i) {
       x[i] += a * p[i];
       r[i] -= a * q[i];
@@ -515,11 +792,9 @@ int stencil_cg(const Stencil<T>& L, const std::vector<T>& b, std::vector<T>& x, 
     });
     ++it;
     if (rr <= threshold) break;
-    precondition(r, z);
-    const double rz_new = dot(r, z);
-    const T beta = static_cast<T>(rz_new / rz);
+    const double rz_new = precondition(r, z);
+    beta = rz_new / rz;
     rz = rz_new;
-    for (std::size_t i = 0; i < n; ++i) p[i] = z[i] + beta * p[i];
   }
   residual = std::sqrt(rr / bnorm2);
   return it;
@@ -535,13 +810,20 @@ void solve_stencil(const WalkerProblem& P, const WalkerOptions& o, const std::ve
   L.red = red;
   std::unique_ptr<Multigrid<T>> mg;
   if (o.preconditioner == Preconditioner::Multigrid) {
-    mg = std::make_unique<Multigrid<T>>(L, o.coarsest_unknowns);
+    mg = std::make_unique<Multigrid<T>>(L, unknown, o.coarsest_unknowns);
     if (!mg->usable()) mg.reset();
   }
   auto jacobi = [&](const std::vector<T>& r, std::vector<T>& z) {
     for (std::size_t i = 0; i < z.size(); ++i) z[i] = L.diag_inv[i] * r[i];
+    return dot(r, z);
   };
-  auto vcycle = [&](const std::vector<T>& r, std::vector<T>& z) { mg->precondition(r, z); };
+  auto vcycle = [&](const std::vector<T>& r, std::vector<T>& z) { return mg->precondition(r, z); };
+  auto no_start = [](const std::vector<T>&, std::vector<T>&) { return false; };
+  auto coarse_start = [&](const std::vector<T>& r, std::vector<T>& e) {
+    if (!o.coarse_grid_start) return false;
+    mg->coarse_correction(r, e);
+    return true;
+  };
   const std::size_t n = unknown.size();
   std::vector<T> x;
   for (int s = 0; s < systems; ++s) {
@@ -549,8 +831,10 @@ void solve_stencil(const WalkerProblem& P, const WalkerOptions& o, const std::ve
     for (std::size_t v = 0; v < n; ++v)
       if (unknown[v] >= 0) x[unknown[v]] = o.initial.empty() ? T(1) / T(K) : static_cast<T>(o.initial[v * K + s]);
     double residual = 0;
-    R.iterations += mg ? stencil_cg(L, rhs[s], x, o.tolerance, o.max_iterations, vcycle, residual)
-                       : stencil_cg(L, rhs[s], x, o.tolerance, o.max_iterations, jacobi, residual);
+    R.iterations += mg ? stencil_cg(L, rhs[s], x, o.tolerance, o.max_iterations, vcycle,
+                                    coarse_start, mg->red_rows_exact(), residual)
+                       : stencil_cg(L, rhs[s], x, o.tolerance, o.max_iterations, jacobi, no_start,
+                                    false, residual);
     R.residual = std::max(R.residual, residual);
     if (residual > o.tolerance) R.converged = false;
     for (int i = 0; i < nu; ++i) X(i, s) = x[i];
@@ -686,7 +970,10 @@ WalkerResult solve_random_walker(const WalkerProblem& P, const WalkerOptions& o)
     // one thread, tolerance 1e-4): Jacobi, 3790 CG iterations in all, 1.71 s; the aggregation
     // V-cycle (Multigrid), 335 iterations, 0.47 times Jacobi's time, the same labels up to a
     // handful of voxels per bone (Dice within 0.0003). Before it, incomplete Cholesky had saved
-    // few iterations over Jacobi (mc3: 172 against 163) at four times the cost of each.
+    // few iterations over Jacobi (mc3: 172 against 163) at four times the cost of each. Then
+    // (same problems, medians of 5 runs, CPU time): the coarse-grid start, 199 iterations; the
+    // V-cycle's sums scattered instead of gathered a second time, L p from the red rows' zero
+    // residual, the hierarchy built block by block: 0.82 -> 0.59 s, the same Dice.
     if (!o.initial.empty() && o.initial.size() != n * K) throw Error("random walker: warm start of the wrong size");
     WalkerOptions warm;
     const bool nested = o.initial.empty() && o.coarse_start_unknowns > 0 && nu >= o.coarse_start_unknowns &&

@@ -33,8 +33,9 @@ enum class Preconditioner {
   Jacobi,     ///< the diagonal
   /// A symmetric V-cycle (Gauss-Seidel, red-black on the voxel grid) over a hierarchy of
   /// aggregations: 2x2x2 blocks split along weak edges, Galerkin coarse operators P^T L P,
-  /// sparse Cholesky at the coarsest level. About 10 times fewer iterations than Jacobi on the
-  /// phantom's bones, and half the time.
+  /// sparse Cholesky at the coarsest level, which also corrects CG's start
+  /// (WalkerOptions::coarse_grid_start). On the phantom's 27 bones 199 CG iterations against
+  /// Jacobi's 3790, and a third of its time.
   Multigrid,
 };
 
@@ -44,6 +45,13 @@ struct WalkerOptions {
   /// Multigrid: coarsen until a level has at most this many unknowns (or stops shrinking),
   /// then solve it by sparse Cholesky.
   int coarsest_unknowns = 200;
+  /// Multigrid: CG starts from the start (cold or warm) corrected by the exact solve, on the
+  /// hierarchy's coarsest level, of the residual's equation restricted there,
+  /// \f[ x_0 \leftarrow x_0 + P A_c^{-1} P^T (b - L_U x_0) \f]
+  /// (P: piecewise constant over the aggregates of every level, A_c = P^T L_U P), which removes
+  /// the start's smooth error. 27 phantom bones: 338 CG iterations without it, 199 with it, at
+  /// the same Dice.
+  bool coarse_grid_start = true;
   double tolerance = 1e-4;      ///< CG: relative residual
   int max_iterations = 3000;    ///< CG
   /// CG warm start: for each free voxel, an initial probability per class (classes values

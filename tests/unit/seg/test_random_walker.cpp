@@ -155,6 +155,70 @@ TEST(RandomWalker, MultigridIterationsBarelyGrowWithTheGrid) {
   EXPECT_LE(5 * mg64, jacobi64) << mg64 << " vs Jacobi " << jacobi64;
 }
 
+namespace {
+// |b - L_U x| / |b| of class 1's system (WalkerProblem's definition, unit spacing) for the
+// solver's returned probabilities x, in double.
+double relative_residual(const Grid& G, const WalkerResult& r, double beta = 100) {
+  const Eigen::Vector3i d = G.dims;
+  double rr = 0, bb = 0;
+  for (int k = 0; k < d.z(); ++k)
+    for (int j = 0; j < d.y(); ++j)
+      for (int i = 0; i < d.x(); ++i) {
+        const std::size_t v = G.at(i, j, k);
+        if (G.seeds[v] != 0) continue;
+        double res = 0, b = 0;
+        const int c[3] = {i, j, k};
+        for (int a = 0; a < 3; ++a)
+          for (int s : {-1, 1}) {
+            int n[3] = {c[0], c[1], c[2]};
+            n[a] += s;
+            if (n[a] < 0 || n[a] >= d[a]) continue;
+            const std::size_t u = G.at(n[0], n[1], n[2]);
+            if (G.seeds[u] < 0) continue;
+            const double dg = G.g[v] - G.g[u];
+            const double w = std::max(1e-6, std::exp(-beta * dg * dg));
+            res += w * (r.probability[2 * u] - r.probability[2 * v]);
+            if (G.seeds[u] == 1) b += w;
+          }
+        rr += res * res;
+        bb += b * b;
+      }
+  return std::sqrt(rr / bb);
+}
+}  // namespace
+
+TEST(RandomWalker, CoarseGridStartMeetsTheToleranceInFewerIterations) {
+  // Starting from the cold start corrected on the coarsest level must save CG iterations (here
+  // the start alone meets the tolerance), and both runs must meet the tolerance by the true
+  // residual of the returned probabilities (not only by CG's recurrence, which carries L p
+  // through the red-black grid's fused update), with the same labels. (The double path's
+  // iterations with the start: MultigridPreconditionedCgAgreesWithCholmod.)
+  Grid G = shell_cube(48);
+  for (int k = 20; k < 28; ++k)  // a hole outside the domain: slots without edges inside the box
+    for (int j = 6; j < 12; ++j)
+      for (int i = 6; i < 12; ++i) G.seeds[G.at(i, j, k)] = -1;
+  WalkerOptions with, without;
+  without.coarse_grid_start = false;
+  const WalkerResult a = solve_random_walker(G.problem(), with);
+  const WalkerResult b = solve_random_walker(G.problem(), without);
+  EXPECT_TRUE(a.converged);
+  EXPECT_TRUE(b.converged);
+  EXPECT_LT(a.iterations, b.iterations);
+  EXPECT_LT(relative_residual(G, a), 1.2 * with.tolerance);
+  EXPECT_LT(relative_residual(G, b), 1.2 * without.tolerance);
+  int differ = 0;
+  for (std::size_t v = 0; v < G.g.size(); ++v)
+    differ += std::abs(b.probability[2 * v] - 0.5f) > 1e-3f &&
+              (a.probability[2 * v] > 0.5f) != (b.probability[2 * v] > 0.5f);
+  EXPECT_EQ(differ, 0);
+  // Jacobi (no hierarchy, so no coarse start) meets it too.
+  WalkerOptions jacobi;
+  jacobi.preconditioner = Preconditioner::Jacobi;
+  const WalkerResult c = solve_random_walker(G.problem(), jacobi);
+  EXPECT_TRUE(c.converged);
+  EXPECT_LT(relative_residual(G, c), 1.2 * jacobi.tolerance);
+}
+
 TEST(RandomWalker, MultigridHandlesAPartOfTheDomainWithoutSeeds) {
   // Two halves cut apart by a wall outside the domain, seeds in one only: the other half is a
   // singular block of L_U (zero right-hand side there), and so is its coarsest level's. The
