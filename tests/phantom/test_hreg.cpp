@@ -79,8 +79,8 @@ TEST(PhantomHreg, RegistersTheTruthMeshesOfTheFistAt05mm) { check_subject(HAND_F
 // rotation error median <= 0.3°, max <= 1°, translation median <= 0.1 mm.
 // Surface ICP alone (the paper's method) measured: median 0.62°, max 4.9° (carpals: trapezoid,
 // pisiform, lunate), translation median 0.03 mm: segmentation noise at 0.5 mm (mean surface
-// distance 0.08 mm) on the smallest bones. Refined on the scans (refine_pose): median 0.09°,
-// max 0.89° (trapezoid), translation median 0.013 mm.
+// distance 0.08 mm) on the smallest bones. Refined on the scans (refine_pose): median 0.07°,
+// max 0.93° (trapezoid), translation median 0.010 mm.
 TEST(PhantomHreg, RegistersTheSegmentedFistAt05mm) {
   const std::string subject = HAND_FIXTURE_SUBJECT05;
   const rig::Skeleton sk = rig::load_skeleton(subject + "/skeleton.json");

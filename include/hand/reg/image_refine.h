@@ -36,7 +36,8 @@ struct ImageRefineOptions {
   /// on the 0.8 mm fixture's distal phalanges) is still put right. Measured (rotation error
   /// median / max): 0.8 mm fixture from ICP 1.9° / 179°: no gate 0.42° / 3.9°, this default
   /// 0.42° / 5.7°, (1°, 3) 0.70° / 5.7°; 1 mm bench from 1.5° everywhere: no gate 0.59° /
-  /// 6.7°, this default 0.71° / 4.3°, (1°, 3) 1.5° / 2.4°. At 0.5 mm every bone is below 1°.
+  /// 6.7°, this default 0.71° / 4.3°, (1°, 3) 1.5° / 2.4° (before match_interpolation; with it
+  /// this default gives 0.35° / 5.7° and 0.57° / 4.5°). At 0.5 mm every bone is below 1°.
   double max_sigma_deg = 2.0;
   double significance = 3.0;
   /// refine_pose, second pass: neighbours whose refined motion differs from a bone's by at
