@@ -258,6 +258,36 @@ Volume blurred_crop(const Volume& v, Eigen::Vector3i lo, Eigen::Vector3i hi, con
   return c;
 }
 
+// The pose scan around a template moved by T: the box of the moved voxels grown by margin_mm,
+// blurred (the crop is padded by the kernel's reach, which the box excludes). False when the
+// box misses the scan.
+struct PoseView {
+  Volume crop;
+  Eigen::Vector3i lo, hi, first;  // the box and the crop's first voxel, in the scan's grid
+};
+
+bool pose_view(const ImageTemplate& t, const Volume& pose, const Eigen::Isometry3d& T, double margin_mm,
+               const ImageRefineOptions& o, PoseView& view) {
+  Eigen::Vector3d blo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity()), bhi = -blo;
+  for (Eigen::Index k = 0; k < t.points.cols(); ++k) {
+    const Eigen::Vector3d u = pose.continuous_index(T * t.points.col(k).eval());
+    blo = blo.cwiseMin(u);
+    bhi = bhi.cwiseMax(u);
+  }
+  const Eigen::Vector3d mvox = (margin_mm * pose.spacing.cwiseInverse());
+  Eigen::Vector3i lo, hi;
+  for (int a = 0; a < 3; ++a) {
+    lo[a] = static_cast<int>(std::floor(std::clamp(blo[a] - mvox[a], -1.0, double(pose.dims[a]))));
+    hi[a] = static_cast<int>(std::ceil(std::clamp(bhi[a] + mvox[a], -1.0, double(pose.dims[a]))));
+  }
+  if ((lo.array() > hi.array()).any() || (hi.array() < 0).any() || (lo.array() >= pose.dims.array()).any())
+    return false;
+  view.lo = lo.cwiseMax(0);
+  view.hi = hi.cwiseMin(pose.dims - Eigen::Vector3i::Ones());
+  view.crop = blurred_crop(pose, view.lo, view.hi, Eigen::Vector3d::Constant(sigma_of(pose, o)), &view.first);
+  return true;
+}
+
 }  // namespace
 
 std::vector<ImageTemplate> image_templates(const Volume& mri, const Volume& labels,
@@ -383,6 +413,37 @@ std::vector<ImageTemplate> image_templates(const Volume& mri, const Volume& labe
   return out;
 }
 
+double image_residual(const ImageTemplate& region, const Volume& pose, const Eigen::Isometry3d& T, double scale,
+                      const ImageRefineOptions& o) {
+  if (!(scale > 0) || !std::isfinite(scale)) throw Error("image_residual: the scale must be positive");
+  if (pose.empty()) throw Error("image_residual: empty pose scan");
+  ImageTemplate t;
+  t.centroid = region.centroid;
+  t.radius = region.radius;
+  {
+    std::vector<Eigen::Index> own;
+    for (Eigen::Index k = 0; k < region.points.cols(); ++k)
+      if (!region.neighbour.size() || !region.neighbour[k]) own.push_back(k);
+    t.points.resize(3, static_cast<Eigen::Index>(own.size()));
+    t.values.resize(static_cast<Eigen::Index>(own.size()));
+    for (std::size_t i = 0; i < own.size(); ++i) {
+      t.points.col(static_cast<Eigen::Index>(i)) = region.points.col(own[i]);
+      t.values[static_cast<Eigen::Index>(i)] = region.values[own[i]];
+    }
+  }
+  const double inf = std::numeric_limits<double>::infinity();
+  if (t.points.cols() < std::max(o.min_samples, 10)) return inf;
+  const double sd = std::sqrt((t.values.array() - t.values.mean()).square().mean());
+  if (!(sd > 0)) return inf;
+  PoseView view;
+  if (!pose_view(t, pose, T, 2 * pose.spacing.maxCoeff(), o, view)) return inf;
+  const Sampler S(view.crop, view.lo - view.first, view.hi - view.first);
+  Evaluation e;
+  sample(t, S, T, e);
+  if (static_cast<int>(e.index.size()) < o.min_samples) return inf;
+  return robust_rms(t, e, scale * sd, sd);
+}
+
 Eigen::Isometry3d refine_with_image(const ImageTemplate& region, const Volume& pose, const Eigen::Isometry3d& initial,
                                     const ImageRefineOptions& o, ImageRefineSummary* summary,
                                     const std::vector<int>& with_neighbours) {
@@ -434,28 +495,12 @@ Eigen::Isometry3d refine_with_image(const ImageTemplate& region, const Volume& p
   double reach = 0;
   for (Eigen::Index k = 0; k < t.points.cols(); ++k) reach = std::max(reach, (t.points.col(k) - t.centroid).norm());
   const double margin = std::min(o.max_change_mm + reach * o.max_change_deg / kDeg, 6.0) + 2 * pose.spacing.maxCoeff();
-  Eigen::Vector3d blo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity()), bhi = -blo;
-  for (Eigen::Index k = 0; k < t.points.cols(); ++k) {
-    const Eigen::Vector3d u = pose.continuous_index(initial * t.points.col(k).eval());
-    blo = blo.cwiseMin(u);
-    bhi = bhi.cwiseMax(u);
-  }
-  const Eigen::Vector3d mvox = (margin * pose.spacing.cwiseInverse());
-  Eigen::Vector3i lo, hi;
-  for (int a = 0; a < 3; ++a) {
-    lo[a] = static_cast<int>(std::floor(std::clamp(blo[a] - mvox[a], -1.0, double(pose.dims[a]))));
-    hi[a] = static_cast<int>(std::ceil(std::clamp(bhi[a] + mvox[a], -1.0, double(pose.dims[a]))));
-  }
-  if ((lo.array() > hi.array()).any() || (hi.array() < 0).any() || (lo.array() >= pose.dims.array()).any()) {
+  PoseView view;
+  if (!pose_view(t, pose, initial, margin, o, view)) {
     sum.message = "the moved region lies outside the pose scan";
     return finish(initial);
   }
-  lo = lo.cwiseMax(0);
-  hi = hi.cwiseMin(pose.dims - Eigen::Vector3i::Ones());
-  Eigen::Vector3i first;
-  const Volume crop = blurred_crop(pose, lo, hi, Eigen::Vector3d::Constant(sigma_of(pose, o)), &first);
-  // Only the box asked for: the crop's padding holds a blur clamped at the crop's edge.
-  const Sampler S(crop, lo - first, hi - first);
+  const Sampler S(view.crop, view.lo - view.first, view.hi - view.first);
   Evaluation e;
   sample(t, S, initial, e);
   if (static_cast<int>(e.index.size()) < o.min_samples) {
@@ -475,6 +520,8 @@ Eigen::Isometry3d refine_with_image(const ImageTemplate& region, const Volume& p
   fit_map(t, e, nullptr);
   const double delta_ref = huber_scale(e.r, sd);
   sum.residual_initial = robust_rms(t, e, delta_ref, sd);
+  sum.scale = delta_ref / sd;
+  sum.found = initial;
 
   Eigen::Isometry3d T = initial;
   std::vector<double> w;
@@ -532,6 +579,7 @@ Eigen::Isometry3d refine_with_image(const ImageTemplate& region, const Volume& p
   sum.iterations = it;
   sum.samples = static_cast<int>(e.index.size());
   sum.residual_final = robust_rms(t, e, delta_ref, sd);
+  sum.found = T;
   // Uncertainty of the result: Cov = kappa s² H⁻¹ (Gauss-Newton at the result, Huber weights),
   // with kappa = (2 sqrt(pi) sigma)³ / (hx hy hz), the sum of the correlations between
   // neighbouring samples that the blur of white noise leaves (both scans are blurred alike).

@@ -58,16 +58,23 @@ void refine_pose(const std::vector<ImageTemplate>& templates, const Volume& pose
     if (!refinable(b)) return;
     BoneRegistration& r = bones[b];
     r.image_tried = true;
-    // The residual of the best match near a hypothesis: where the refinement got to, also
-    // when that was too uncertain to use as the transform (a flip is told apart all the same).
-    auto residual = [](const ImageRefineSummary& s) {
-      return s.accepted || s.too_uncertain ? s.residual_final : s.residual_initial;
+    // The best match near a hypothesis: where the refinement got to, also when that was too
+    // uncertain to use as the transform (a flip is told apart all the same); else its start.
+    auto match = [](const ImageRefineSummary& s, const Eigen::Isometry3d& start) {
+      return s.accepted || s.too_uncertain ? s.found : start;
     };
+    const Eigen::Isometry3d icp_result = r.transform;
     r.transform = refine_with_image(templates[b], pose_scan, r.transform, options, &r.image);
+    Eigen::Isometry3d best = match(r.image, icp_result);
     for (const RegisterCandidate& c : r.summary.alternatives) {
       ImageRefineSummary s;
       const Eigen::Isometry3d T = refine_with_image(templates[b], pose_scan, c.transform, options, &s);
-      if ((s.accepted || s.too_uncertain) && s.residual_final < 0.8 * residual(r.image)) {
+      if (!(s.accepted || s.too_uncertain)) continue;
+      // Both matches judged at one robust scale (each refinement's own comes from its start).
+      const double scale = r.image.scale > 0 ? std::min(r.image.scale, s.scale) : s.scale;
+      if (image_residual(templates[b], pose_scan, s.found, scale, options) <
+          0.8 * image_residual(templates[b], pose_scan, best, scale, options)) {
+        best = s.found;
         r.transform = T;
         r.image = s;
         r.summary.hypothesis = c.hypothesis + " (chosen on the scans)";

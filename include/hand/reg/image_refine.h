@@ -92,6 +92,12 @@ struct ImageRefineSummary {
   /// template's standard deviation (0: perfect match): sqrt(2 mean rho(r)) with Huber's rho
   /// at the start's scale, which is the RMS when no residual is an outlier.
   double residual_initial = 0, residual_final = 0;
+  /// That robust scale (Huber's threshold) in units of the template's standard deviation; 0
+  /// when the refinement did not get as far as the residuals.
+  double scale = 0;
+  /// The match found: the result, also when it was not used (too uncertain, moved too far,
+  /// no drop of the residual); the start when none was computed.
+  Eigen::Isometry3d found = Eigen::Isometry3d::Identity();
   /// Result against the start (refine_pose: against the start of the refinement kept, ICP's
   /// result or the alternative chosen, also after its second pass).
   double change_deg = 0, change_mm = 0;
@@ -105,6 +111,14 @@ struct ImageRefineSummary {
   double sigma_deg = 0, sigma_mm = 0;
   double seconds = 0;
 };
+
+/// The robust residual (as ImageRefineSummary::residual_final, in units of the template's
+/// standard deviation) of the region's own voxels moved by T into the pose scan, with Huber's
+/// threshold at `scale` template standard deviations and the intensity map refitted: two
+/// motions of one bone compare fairly at one scale. +inf when fewer than min_samples voxels
+/// fall in the scan or the region has no contrast.
+double image_residual(const ImageTemplate& region, const Volume& pose, const Eigen::Isometry3d& T,
+                      double scale, const ImageRefineOptions& options = {});
 
 /// Refines the motion T (neutral world -> pose world) of one bone by robust Gauss-Newton on
 /// \f[ \min_{T,\,a,\,b,\,o} \sum_k \rho\big( (a + b \cdot (x_k - \bar x))\, I_p(T x_k) + o

@@ -319,3 +319,25 @@ TEST(ImageRefine, TooUncertainResultsKeepTheStart) {
   EXPECT_NE(loud.message.find("uncertain"), std::string::npos) << loud.message;
   EXPECT_TRUE(T.isApprox(c.start));
 }
+
+// image_residual, which refine_pose uses to compare hypotheses at one robust scale: at the
+// match found and the refinement's own scale it is the refinement's final residual; the start
+// and a far motion score worse; a motion out of the scan scores +inf.
+TEST(ImageRefine, ResidualAtOneScaleRanksMotions) {
+  const Case c = make_case(0.03);
+  const Volume pose = scan([&](const Eigen::Vector3d& y) { return tissue(c.truth.inverse() * y); }, 0.03, 5);
+  const auto t = reg::image_templates(c.neutral, c.labels, {7});
+  reg::ImageRefineSummary s;
+  reg::refine_with_image(t[0], pose, c.start, {}, &s);
+  ASSERT_TRUE(s.accepted) << s.message;
+  ASSERT_GT(s.scale, 0);
+  const double at_found = reg::image_residual(t[0], pose, s.found, s.scale);
+  EXPECT_NEAR(at_found, s.residual_final, 1e-9 + 1e-6 * s.residual_final);
+  EXPECT_NEAR(reg::image_residual(t[0], pose, c.start, s.scale), s.residual_initial, 1e-6 * s.residual_initial);
+  EXPECT_GT(reg::image_residual(t[0], pose, c.start, s.scale), 1.1 * at_found);
+  const Eigen::Isometry3d off = motion(10, Eigen::Vector3d(0, 0, 1), Eigen::Vector3d::Zero()) * s.found;
+  EXPECT_GT(reg::image_residual(t[0], pose, off, s.scale), reg::image_residual(t[0], pose, c.start, s.scale));
+  const Eigen::Isometry3d away = motion(0, Eigen::Vector3d::UnitX(), Eigen::Vector3d(1000, 0, 0)) * s.found;
+  EXPECT_EQ(reg::image_residual(t[0], pose, away, s.scale), std::numeric_limits<double>::infinity());
+  EXPECT_THROW(reg::image_residual(t[0], pose, s.found, 0), Error);
+}
