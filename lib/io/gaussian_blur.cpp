@@ -20,21 +20,24 @@ std::vector<float> gaussian_blur(const Volume& v, const Eigen::Vector3d& sigma_m
     if (!(sigma_mm[axis] > 0)) continue;
     const double s = sigma_mm[axis] / v.spacing[axis];
     const int r = std::max(1, static_cast<int>(std::ceil(3 * s)));
-    std::vector<double> w(2 * r + 1);
+    // Single precision throughout (twice the lanes of double; a 7-25-tap sum of floats keeps
+    // about 1e-7 relative error, far below any scan's noise).
+    std::vector<double> wd(2 * r + 1);
     double sum = 0;
-    for (int t = -r; t <= r; ++t) sum += w[t + r] = std::exp(-0.5 * t * t / (s * s));
-    for (auto& x : w) x /= sum;
+    for (int t = -r; t <= r; ++t) sum += wd[t + r] = std::exp(-0.5 * t * t / (s * s));
+    std::vector<float> w(wd.size());
+    for (std::size_t t = 0; t < wd.size(); ++t) w[t] = static_cast<float>(wd[t] / sum);
     const int len = n[axis];
     if (axis == 0) {
       // Along x, line by line: copy a line out, padded by r clamped values at both ends.
-      std::vector<double> line(len + 2 * r);
+      std::vector<float> line(len + 2 * r);
       for (std::size_t base = 0; base < a.size(); base += len) {
         for (int t = 0; t < len + 2 * r; ++t) line[t] = a[base + std::clamp(t - r, 0, len - 1)];
         for (int c = 0; c < len; ++c) {
-          double acc = 0;
-          const double* x = line.data() + c;
+          float acc = 0;
+          const float* x = line.data() + c;
           for (int t = 0; t <= 2 * r; ++t) acc += w[t] * x[t];
-          b[base + c] = static_cast<float>(acc);
+          b[base + c] = acc;
         }
       }
     } else {
@@ -42,20 +45,20 @@ std::vector<float> gaussian_blur(const Volume& v, const Eigen::Vector3d& sigma_m
       // input rows r before to r after it (clamped at the ends), contiguous in memory.
       const std::size_t nx = static_cast<std::size_t>(n[0]);
       const int other = axis == 1 ? n[2] : n[1];
-      std::vector<double> acc(nx);
+      std::vector<float> acc(nx);
       for (int q = 0; q < other; ++q)
         for (int c = 0; c < len; ++c) {
-          std::fill(acc.begin(), acc.end(), 0.0);
+          std::fill(acc.begin(), acc.end(), 0.0f);
           for (int t = -r; t <= r; ++t) {
             const std::size_t row = axis == 1 ? static_cast<std::size_t>(std::clamp(c + t, 0, len - 1)) * stride[1] + q * stride[2]
                                               : static_cast<std::size_t>(q) * stride[1] + std::clamp(c + t, 0, len - 1) * stride[2];
             const float* x = a.data() + row;
-            const double wt = w[t + r];
+            const float wt = w[t + r];
             for (std::size_t i = 0; i < nx; ++i) acc[i] += wt * x[i];
           }
           const std::size_t out = axis == 1 ? static_cast<std::size_t>(c) * stride[1] + q * stride[2]
                                             : static_cast<std::size_t>(q) * stride[1] + c * stride[2];
-          for (std::size_t i = 0; i < nx; ++i) b[out + i] = static_cast<float>(acc[i]);
+          std::copy(acc.begin(), acc.end(), b.begin() + static_cast<std::ptrdiff_t>(out));
         }
     }
     std::swap(a, b);
