@@ -5,6 +5,7 @@
 //   hreg --source A.obj --target B.obj
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_invoke.h>
+#include <tbb/task_group.h>
 #include <unistd.h>
 
 #include <cstdio>
@@ -204,45 +205,55 @@ int main(int argc, char** argv) {
     if (!no_image && !scans)
       log::warn("hreg: no " + (fs::exists(neutral_mri) ? neutral_seg : neutral_mri).string() +
                 ": surface ICP only, no image refinement");
-    // The meshes (by folder) and the two neutral volumes are read concurrently.
+    // The meshes, by folder in parallel.
     std::vector<fs::path> folders = {bones_dir / "p00" / "cancellous", bones_dir / "p00" / "full"};
     for (const auto& p : poses) folders.push_back(bones_dir / p / "cancellous");
     std::vector<std::vector<TriMesh>> meshes(folders.size());
     std::vector<std::vector<std::string>> missing(folders.size());
-    Volume mri, seg;
-    tbb::parallel_invoke(
-        [&] {
-          tbb::parallel_for(std::size_t(0), folders.size(),
-                            [&](std::size_t i) { meshes[i] = read_bones(sk, folders[i], missing[i]); });
-        },
-        [&] { if (scans) mri = io::read_volume(neutral_mri.string()); },
-        [&] { if (scans) seg = io::read_volume(neutral_seg.string()); });
+    tbb::parallel_for(std::size_t(0), folders.size(),
+                      [&](std::size_t i) { meshes[i] = read_bones(sk, folders[i], missing[i]); });
     for (const auto& list : missing)
       for (const auto& m : list) log::warn("hreg: no " + m + "; that bone is skipped there");
     const std::vector<TriMesh> neutral = std::move(meshes[0]);
     std::vector<TriMesh> full = std::move(meshes[1]);
     std::vector<std::vector<TriMesh>> posed(std::make_move_iterator(meshes.begin() + 2),
                                             std::make_move_iterator(meshes.end()));
-
-    std::vector<reg::ImageTemplate> templates;
-    if (scans) {
-      std::vector<int> ids;
-      for (const auto& b : sk.bones) ids.push_back(b.label);
-      if (!mri.same_grid(seg))
-        throw Error(neutral_seg.string(), "not on the grid of " + neutral_mri.string());
-      templates = reg::image_templates(mri, seg, ids, image);
-      mri = Volume();  // the templates hold what is needed
-      seg = Volume();
-    }
-    tool.summary().set("image_refinement", !templates.empty());
     tool.summary().time("read", tread.seconds());
 
     Timer treg;
+    // The refinement's templates (from the neutral scan and its labels) are built while surface
+    // ICP runs on every pose; then each pose is refined on its scan.
+    std::vector<reg::ImageTemplate> templates;
+    tbb::task_group building;
+    if (scans)
+      building.run([&] {
+        Volume mri, seg;
+        tbb::parallel_invoke([&] { mri = io::read_volume(neutral_mri.string()); },
+                             [&] { seg = io::read_volume(neutral_seg.string()); });
+        if (!mri.same_grid(seg))
+          throw Error(neutral_seg.string(), "not on the grid of " + neutral_mri.string());
+        std::vector<int> ids;
+        for (const auto& b : sk.bones) ids.push_back(b.label);
+        templates = reg::image_templates(mri, seg, ids, image);
+      });
     std::vector<std::vector<reg::BoneRegistration>> result(poses.size());
     {
-      Progress progress("hreg", poses.size());
+      Progress progress("hreg", 2 * poses.size());
+      try {
+        tbb::parallel_for(std::size_t(0), poses.size(), [&](std::size_t i) {
+          result[i] = reg::register_pose(sk, neutral, posed[i], o);
+          progress.advance();
+        });
+      } catch (...) {
+        try {
+          building.wait();
+        } catch (...) {
+        }
+        throw;
+      }
+      building.wait();  // rethrows what building the templates threw
+      tool.summary().set("image_refinement", !templates.empty());
       tbb::parallel_for(std::size_t(0), poses.size(), [&](std::size_t i) {
-        result[i] = reg::register_pose(sk, neutral, posed[i], o);
         if (!templates.empty()) {
           const fs::path f = dir / "mri" / (poses[i] + ".nii.gz");
           if (!fs::exists(f)) {
@@ -333,14 +344,18 @@ int main(int argc, char** argv) {
       fs::create_directories(temp);
       for (std::size_t b = 0; b < sk.bones.size(); ++b)
         if (smooth > 0 && full[b].F.rows() > 0) mesh::laplacian_smooth(full[b].V, full[b].F, smooth);
-      for (const auto& [pose, bones] : out.poses) {
-        fs::create_directories(temp / pose);
+      // The poses' meshes in parallel (one folder each).
+      std::vector<const decltype(out.poses)::value_type*> pose_list;
+      for (const auto& entry : out.poses) pose_list.push_back(&entry);
+      for (const auto* entry : pose_list) fs::create_directories(temp / entry->first);
+      tbb::parallel_for(std::size_t(0), pose_list.size(), [&](std::size_t i) {
+        const auto& [pose, bones] = *pose_list[i];
         for (const auto& [name, T] : bones) {
           const int b = sk.bone_index(name);
           if (full[b].F.rows() == 0) continue;
           io::write_mesh((temp / pose / (name + ".obj")).string(), moved(T, full[b].V), full[b].F);
         }
-      }
+      });
       rig::save_transforms((temp / "transforms.json").string(), out);
       const fs::path old = dir / (".tmp-" + std::to_string(getpid()) + "-reg-old");
       if (fs::exists(final_dir)) fs::rename(final_dir, old);

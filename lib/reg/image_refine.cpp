@@ -138,6 +138,20 @@ Eigen::Matrix<double, 5, 1> basis(const Eigen::Vector3d& d, double J) {
   return phi;
 }
 
+// A += w v v^T on the upper triangle only (symmetric_from_upper completes A after a sum).
+template <int N>
+inline void add_upper(Eigen::Matrix<double, N, N>& A, const Eigen::Matrix<double, N, 1>& v, double w) {
+  for (int c = 0; c < N; ++c) {
+    const double wc = w * v[c];
+    for (int r = 0; r <= c; ++r) A(r, c) += wc * v[r];
+  }
+}
+template <int N>
+void symmetric_from_upper(Eigen::Matrix<double, N, N>& A) {
+  for (int c = 0; c < N; ++c)
+    for (int r = c + 1; r < N; ++r) A(r, c) = A(c, r);
+}
+
 // Weighted least-squares intensity map, then residuals.
 void fit_map(const ImageTemplate& t, Evaluation& e, const std::vector<double>* w) {
   Eigen::Matrix<double, 5, 5> A = Eigen::Matrix<double, 5, 5>::Zero();
@@ -145,9 +159,10 @@ void fit_map(const ImageTemplate& t, Evaluation& e, const std::vector<double>* w
   for (std::size_t i = 0; i < e.index.size(); ++i) {
     const auto phi = basis(e.D[i], e.J[i]);
     const double wi = w ? (*w)[i] : 1.0;
-    A.noalias() += wi * phi * phi.transpose();
+    add_upper(A, phi, wi);
     rhs.noalias() += wi * t.values[e.index[i]] * phi;
   }
+  symmetric_from_upper(A);
   A.diagonal().array() += 1e-12 * std::max(1.0, A.diagonal().maxCoeff());
   e.map = A.ldlt().solve(rhs);
   e.r.resize(e.index.size());
@@ -187,11 +202,12 @@ NormalEquations normal_equations(const ImageTemplate& t, const Evaluation& e, co
     row.head<3>() = (e.Y[i] - c).cross(gy);  // d/dw of gy . (w x (y - c))
     row.tail<3>() = gy;
     const double wi = huber_weight(e.r[i], delta);
-    n.H.noalias() += wi * row * row.transpose();
+    add_upper(n.H, row, wi);
     n.g.noalias() += wi * e.r[i] * row;
     n.ss += wi * e.r[i] * e.r[i];
     n.ws += wi;
   }
+  symmetric_from_upper(n.H);
   return n;
 }
 
