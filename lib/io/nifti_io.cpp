@@ -206,6 +206,12 @@ void read_voxels(const std::string& path, std::size_t offset, std::size_t nvox, 
   }
   const std::size_t size = sample_size(sample), nbytes = nvox * size;
   out.resize(nvox);
+  if (sample == Sample::F32 && !swapped) {  // native floats: inflate straight into the volume
+    const std::size_t got = read(reinterpret_cast<unsigned char*>(out.data()), nbytes);
+    if (got < nbytes)
+      throw Error(path, "truncated voxel data: " + std::to_string(got) + " of " + std::to_string(nbytes) + " bytes");
+    return;
+  }
   constexpr std::size_t kSamplesPerChunk = std::size_t(1) << 20;
   buf.resize(kSamplesPerChunk * size);
   for (std::size_t done = 0; done < nvox;) {

@@ -95,7 +95,7 @@ double median_abs(std::vector<double> v) {
 struct Evaluation {
   std::vector<int> index;  // template sample of each valid entry
   std::vector<double> J;
-  std::vector<Eigen::Vector3d> G, Y;
+  std::vector<Eigen::Vector3d> G;
   std::vector<Eigen::Vector3d> D;  // template offset from the centroid / radius (the map's basis)
   Eigen::Matrix<double, 5, 1> map = Eigen::Matrix<double, 5, 1>::Zero();  // a, b (3), o
   std::vector<double> r;   // residual of each valid entry
@@ -105,13 +105,11 @@ void sample(const ImageTemplate& t, const Sampler& S, const Eigen::Isometry3d& T
   e.index.clear();
   e.J.clear();
   e.G.clear();
-  e.Y.clear();
   e.D.clear();
   const std::size_t n = static_cast<std::size_t>(t.points.cols());
   e.index.reserve(n);
   e.J.reserve(n);
   e.G.reserve(n);
-  e.Y.reserve(n);
   e.D.reserve(n);
   const double inv_radius = 1 / std::max(t.radius, 1e-9);
   Eigen::Matrix3d A;
@@ -122,11 +120,9 @@ void sample(const ImageTemplate& t, const Sampler& S, const Eigen::Isometry3d& T
     double v;
     Eigen::Vector3d g;
     if (!S.at_index(A * p + b, v, g)) continue;
-    const Eigen::Vector3d y = T * p;
     e.index.push_back(static_cast<int>(k));
     e.J.push_back(v);
     e.G.push_back(g);
-    e.Y.push_back(y);
     e.D.push_back((p - t.centroid) * inv_radius);
   }
 }
@@ -193,13 +189,16 @@ double huber(double r, double delta) {
   return a <= delta ? 0.5 * r * r : delta * (a - 0.5 * delta);
 }
 
-NormalEquations normal_equations(const ImageTemplate& t, const Evaluation& e, const Eigen::Vector3d& c,
+// The rotation is about the moved centroid c = T x̄: a sample's moved offset y - c is
+// R (x - x̄) = R D radius (Evaluation::D).
+NormalEquations normal_equations(const ImageTemplate& t, const Evaluation& e, const Eigen::Isometry3d& T,
                                  double delta) {
   NormalEquations n;
+  const Eigen::Matrix3d Rs = T.linear() * std::max(t.radius, 1e-9);
   for (std::size_t i = 0; i < e.index.size(); ++i) {
     const Eigen::Vector3d gy = basis(e.D[i], 1.0).head<4>().dot(e.map.head<4>()) * e.G[i];
     Eigen::Matrix<double, 6, 1> row;
-    row.head<3>() = (e.Y[i] - c).cross(gy);  // d/dw of gy . (w x (y - c))
+    row.head<3>() = (Rs * e.D[i]).cross(gy);  // d/dw of gy . (w x (y - c))
     row.tail<3>() = gy;
     const double wi = huber_weight(e.r[i], delta);
     add_upper(n.H, row, wi);
@@ -555,7 +554,7 @@ Eigen::Isometry3d refine_with_image(const ImageTemplate& region, const Volume& p
     const double c0 = cost(e);
     // Gauss-Newton normal equations with the weights of the refitted residuals.
     const Eigen::Vector3d c = T * t.centroid;
-    const NormalEquations ne = normal_equations(t, e, c, delta);
+    const NormalEquations ne = normal_equations(t, e, T, delta);
     const Eigen::Matrix<double, 6, 6>& H = ne.H;
     const Eigen::Matrix<double, 6, 1>& g = ne.g;
     // Levenberg-Marquardt on the model (damping scaled by the diagonal: units do not matter).
@@ -600,7 +599,7 @@ Eigen::Isometry3d refine_with_image(const ImageTemplate& region, const Volume& p
   // with kappa = (2 sqrt(pi) sigma)³ / (hx hy hz), the sum of the correlations between
   // neighbouring samples that the blur of white noise leaves (both scans are blurred alike).
   {
-    const NormalEquations ne = normal_equations(t, e, T * t.centroid, huber_scale(e.r, sd));
+    const NormalEquations ne = normal_equations(t, e, T, huber_scale(e.r, sd));
     const Eigen::Matrix<double, 6, 6>& H = ne.H;
     const double sigma = sigma_of(pose, o);
     const double kappa = std::max(1.0, std::pow(2 * std::sqrt(3.14159265358979323846) * sigma, 3) / pose.spacing.prod());
