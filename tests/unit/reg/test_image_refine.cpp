@@ -8,6 +8,8 @@
 #include <cstdio>
 #include <functional>
 #include <limits>
+#include <set>
+#include <tuple>
 #include <random>
 
 #include "hand/core/error.h"
@@ -126,6 +128,58 @@ TEST(ImageRefine, TemplateHoldsTheBandAroundTheLabelOnly) {
     ASSERT_GT(d, -o.inner_mm - 0.5) << k;
     ASSERT_LT(d, o.outer_mm + 0.5) << k;
   }
+}
+
+// Completeness, by brute force: the template holds exactly the label's voxels within inner_mm
+// of an outside voxel and the outside voxels within outer_mm of a label voxel (voxel-centre
+// distances; one label, so none is dropped for a neighbour). The nearest voxel of the other
+// class always lies on the boundary (a step from it towards the voxel would be nearer), so
+// only boundary voxels are searched.
+TEST(ImageRefine, TemplateHoldsTheWholeBand) {
+  const Case c = make_case(0);
+  reg::ImageRefineOptions o;
+  const auto t = reg::image_templates(c.neutral, c.labels, {7}, o);
+  const Volume& L = c.labels;
+  auto inside = [&](int i, int j, int k) { return L.at(i, j, k) == 7.f; };
+  std::vector<Eigen::Vector3d> edge_in, edge_out;  // voxels with a 6-neighbour of the other class
+  for (int k = 0; k < L.dims.z(); ++k)
+    for (int j = 0; j < L.dims.y(); ++j)
+      for (int i = 0; i < L.dims.x(); ++i) {
+        const Eigen::Vector3i v(i, j, k);
+        bool edge = false;
+        for (int a = 0; a < 3 && !edge; ++a)
+          for (int d : {-1, 1}) {
+            Eigen::Vector3i u = v;
+            u[a] += d;
+            if ((u.array() < 0).any() || (u.array() >= L.dims.array()).any()) continue;
+            if (inside(u.x(), u.y(), u.z()) != inside(i, j, k)) edge = true;
+          }
+        if (edge) (inside(i, j, k) ? edge_in : edge_out).push_back(L.world(i, j, k));
+      }
+  ASSERT_GT(edge_in.size(), 100u);
+  std::set<std::tuple<int, int, int>> want, got;
+  for (int k = 0; k < L.dims.z(); ++k)
+    for (int j = 0; j < L.dims.y(); ++j)
+      for (int i = 0; i < L.dims.x(); ++i) {
+        const Eigen::Vector3d x = L.world(i, j, k);
+        const bool in = inside(i, j, k);
+        const double limit = in ? o.inner_mm : o.outer_mm;
+        bool near = false;
+        for (const Eigen::Vector3d& y : in ? edge_out : edge_in)
+          if ((x - y).squaredNorm() <= limit * limit + 1e-9) {
+            near = true;
+            break;
+          }
+        if (near) want.insert({i, j, k});
+      }
+  for (Eigen::Index q = 0; q < t[0].points.cols(); ++q) {
+    const Eigen::Vector3d u = L.continuous_index(t[0].points.col(q));
+    got.insert({static_cast<int>(std::lround(u.x())), static_cast<int>(std::lround(u.y())),
+                static_cast<int>(std::lround(u.z()))});
+  }
+  EXPECT_EQ(got.size(), static_cast<std::size_t>(t[0].points.cols()));  // no voxel twice
+  EXPECT_EQ(got, want);
+  std::printf("band: %zu voxels (%zu label voxels on the boundary)\n", want.size(), edge_in.size());
 }
 
 TEST(ImageRefine, RecoversAKnownMotionWithoutNoise) {
