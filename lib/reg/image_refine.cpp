@@ -303,6 +303,27 @@ bool pose_view(const ImageTemplate& t, const Volume& pose, const Eigen::Isometry
   return true;
 }
 
+// The samples a refinement uses: the bone's own, and those of the neighbours named.
+ImageTemplate samples_used(const ImageTemplate& region, const std::vector<int>& with_neighbours) {
+  std::vector<Eigen::Index> use;
+  for (Eigen::Index k = 0; k < region.points.cols(); ++k) {
+    const int l = region.neighbour.size() ? region.neighbour[k] : 0;
+    if (!l || std::find(with_neighbours.begin(), with_neighbours.end(), l) != with_neighbours.end())
+      use.push_back(k);
+  }
+  ImageTemplate t;
+  t.label = region.label;
+  t.centroid = region.centroid;
+  t.radius = region.radius;
+  t.points.resize(3, static_cast<Eigen::Index>(use.size()));
+  t.values.resize(static_cast<Eigen::Index>(use.size()));
+  for (std::size_t i = 0; i < use.size(); ++i) {
+    t.points.col(static_cast<Eigen::Index>(i)) = region.points.col(use[i]);
+    t.values[static_cast<Eigen::Index>(i)] = region.values[use[i]];
+  }
+  return t;
+}
+
 }  // namespace
 
 std::vector<ImageTemplate> image_templates(const Volume& mri, const Volume& labels,
@@ -432,20 +453,7 @@ double image_residual(const ImageTemplate& region, const Volume& pose, const Eig
                       const ImageRefineOptions& o) {
   if (!(scale > 0) || !std::isfinite(scale)) throw Error("image_residual: the scale must be positive");
   if (pose.empty()) throw Error("image_residual: empty pose scan");
-  ImageTemplate t;
-  t.centroid = region.centroid;
-  t.radius = region.radius;
-  {
-    std::vector<Eigen::Index> own;
-    for (Eigen::Index k = 0; k < region.points.cols(); ++k)
-      if (!region.neighbour.size() || !region.neighbour[k]) own.push_back(k);
-    t.points.resize(3, static_cast<Eigen::Index>(own.size()));
-    t.values.resize(static_cast<Eigen::Index>(own.size()));
-    for (std::size_t i = 0; i < own.size(); ++i) {
-      t.points.col(static_cast<Eigen::Index>(i)) = region.points.col(own[i]);
-      t.values[static_cast<Eigen::Index>(i)] = region.values[own[i]];
-    }
-  }
+  const ImageTemplate t = samples_used(region, {});
   const double inf = std::numeric_limits<double>::infinity();
   if (t.points.cols() < std::max(o.min_samples, 10)) return inf;
   const double sd = std::sqrt((t.values.array() - t.values.mean()).square().mean());
@@ -469,25 +477,7 @@ Eigen::Isometry3d refine_with_image(const ImageTemplate& region, const Volume& p
       (region.neighbour.size() && region.neighbour.size() != region.points.cols()))
     throw Error("refine_with_image: the region's points, values and neighbour labels differ in count");
   if (!initial.matrix().allFinite()) throw Error("refine_with_image: non-finite start transform");
-  // The samples used: the bone's own, and those of the neighbours named.
-  ImageTemplate t;
-  {
-    std::vector<Eigen::Index> use;
-    for (Eigen::Index k = 0; k < region.points.cols(); ++k) {
-      const int l = region.neighbour.size() ? region.neighbour[k] : 0;
-      if (!l || std::find(with_neighbours.begin(), with_neighbours.end(), l) != with_neighbours.end())
-        use.push_back(k);
-    }
-    t.label = region.label;
-    t.centroid = region.centroid;
-    t.radius = region.radius;
-    t.points.resize(3, static_cast<Eigen::Index>(use.size()));
-    t.values.resize(static_cast<Eigen::Index>(use.size()));
-    for (std::size_t i = 0; i < use.size(); ++i) {
-      t.points.col(static_cast<Eigen::Index>(i)) = region.points.col(use[i]);
-      t.values[static_cast<Eigen::Index>(i)] = region.values[use[i]];
-    }
-  }
+  const ImageTemplate t = samples_used(region, with_neighbours);
   auto finish = [&](const Eigen::Isometry3d& T) {
     sum.seconds = timer.seconds();
     if (summary) *summary = sum;

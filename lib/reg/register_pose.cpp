@@ -60,12 +60,9 @@ void refine_pose(const std::vector<ImageTemplate>& templates, const Volume& pose
     r.image_tried = true;
     // The best match near a hypothesis: where the refinement got to, also when that was too
     // uncertain to use as the transform (a flip is told apart all the same); else its start.
-    auto match = [](const ImageRefineSummary& s, const Eigen::Isometry3d& start) {
-      return s.accepted || s.too_uncertain ? s.found : start;
-    };
     const Eigen::Isometry3d icp_result = r.transform;
     r.transform = refine_with_image(templates[b], pose_scan, r.transform, options, &r.image);
-    Eigen::Isometry3d best = match(r.image, icp_result);
+    Eigen::Isometry3d best = r.image.accepted || r.image.too_uncertain ? r.image.found : icp_result;
     for (const RegisterCandidate& c : r.summary.alternatives) {
       ImageRefineSummary s;
       const Eigen::Isometry3d T = refine_with_image(templates[b], pose_scan, c.transform, options, &s);
