@@ -335,12 +335,16 @@ Anatomy build_anatomy(const rig::Skeleton& skeleton) {
       origin += (b.length + A.joint_gap) * dir;
     }
   }
-  // Thumb: 40° radial of the index ray and 12° palmar, pronated so its nail faces radially.
+  // Thumb: 40° radial of the index ray and 12° palmar, pronated so that its nail faces
+  // radially (80° from the fingers' nails, as in a relaxed hand) and its pad the index. Less
+  // pronated (43° before), the CMC and MP axes cannot turn the pad to face a fingertip at
+  // contact (hrig ik --opposition on the truth rig: 53-89° from facing; now 8-28°). CMC flexion
+  // then turns the thumb across the palm and abduction turns it palmar, as in textbooks.
   Eigen::Vector3d tdir =
       Eigen::Vector3d(-std::sin(rad(40)) * std::cos(rad(12)), std::cos(rad(40)) * std::cos(rad(12)),
                       -std::sin(rad(12)))
           .normalized();
-  Eigen::Vector3d tup(-0.8, 0, 0.6);
+  const Eigen::Vector3d tup(-1, 0, 0);
   Eigen::Vector3d torigin(-25, -8, -8);
   for (const char* n : {"mc1", "prox1", "dist1"}) {
     BoneShape& b = A.bones[idx(n)];

@@ -25,8 +25,8 @@ std::vector<PoseSpec> builtin_poses() {
     fingers(a, 85, 100, 65);
     a["cmc4_flex"] = 10;
     a["cmc5_flex"] = 18;
-    a["cmc1_flex"] = 30;
-    a["cmc1_abd"] = 10;
+    a["cmc1_flex"] = 20;
+    a["cmc1_abd"] = 35;
     a["mp1_flex"] = 45;
     a["dip1_flex"] = 50;
     P.push_back({"fist", a});
@@ -41,12 +41,16 @@ std::vector<PoseSpec> builtin_poses() {
     a["dip1_flex"] = 20;
     P.push_back({"partial fist", a});
   }
-  // Thumb opposing each finger in turn; the finger bends to meet it.
+  // Thumb reaching towards each finger in turn; the finger bends to meet it. With the fist,
+  // the hook and the spread hand, CMC I's flexion and abduction (and MP I's) are varied
+  // independently, not along one diagonal: samples on a line in the (flexion, abduction) plane
+  // leave the two axes unidentifiable once residuals are present (the 12-pose fit on truth
+  // transforms put cmc1's axes 7.3° off the truth rig; now 0.9°).
   const double opp[4][8] = {// cmc1 flex, abd, mp1 flex, abd, ip, finger mp, pip, dip
-                            {35, 45, 20, 5, 25, 40, 45, 20},
-                            {40, 50, 25, 5, 30, 45, 50, 25},
-                            {45, 55, 30, 10, 35, 50, 55, 30},
-                            {45, 60, 35, 15, 40, 55, 60, 35}};
+                            {35, 10, 20, 10, 25, 40, 45, 20},
+                            {15, 50, 35, -5, 30, 45, 50, 25},
+                            {45, 30, 45, 15, 35, 50, 55, 30},
+                            {30, 60, 25, 0, 40, 55, 60, 35}};
   for (int f = 2; f <= 5; ++f) {
     const double* o = opp[f - 2];
     rig::Angles a;
@@ -67,6 +71,7 @@ std::vector<PoseSpec> builtin_poses() {
     rig::Angles a;
     fingers(a, 80, 0, 0);
     a["mp1_flex"] = 55;
+    a["mp1_abd"] = -8;
     a["cmc4_flex"] = 12;
     a["cmc5_flex"] = 22;
     P.push_back({"fingers bent at MP only", a});
@@ -85,7 +90,7 @@ std::vector<PoseSpec> builtin_poses() {
     a["mp4_abd"] = -12;
     a["mp5_abd"] = -25;
     a["cmc1_flex"] = -10;
-    a["cmc1_abd"] = 55;
+    a["cmc1_abd"] = 45;
     a["mp1_abd"] = 12;
     P.push_back({"fingers spread (abduction), slight hyperextension", a});
   }
@@ -116,6 +121,7 @@ std::vector<PoseSpec> builtin_poses() {
     a["cmc1_flex"] = 20;
     a["cmc1_abd"] = 30;
     a["mp1_flex"] = 60;
+    a["mp1_abd"] = 8;
     a["dip1_flex"] = 80;
     a["cmc4_flex"] = 15;
     a["cmc5_flex"] = 25;

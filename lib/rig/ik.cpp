@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <random>
 #include <limits>
 #include <set>
 
@@ -446,6 +447,7 @@ OppositionSummary opposition_sequence(const Skeleton& skeleton, const Rig& rig,
   if (!(options.fps > 0) || !(options.duration_s > 0) || !std::isfinite(options.fps) ||
       !std::isfinite(options.duration_s))
     throw Error("opposition sequence", "fps and duration must be positive");
+  if (options.random_starts < 0) throw Error("opposition sequence", "random_starts must be >= 0");
   if (options.fingers.empty()) throw Error("opposition sequence", "no fingers to oppose");
   const FingertipPad& thumb = find_pad(pads, "dist1");
   const Chain chain = make_chain(skeleton, rig);
@@ -472,10 +474,26 @@ OppositionSummary opposition_sequence(const Skeleton& skeleton, const Rig& rig,
     key.finger = pad.bone;
     Angles best;
     bool have = false;
-    const std::initializer_list<const Eigen::VectorXd*> starts{&rest, &previous, &flexed};
-    for (const Eigen::VectorXd* s : starts) {
+    std::vector<Eigen::VectorXd> starts{rest, previous, flexed};
+    {
+      const int tb = skeleton.bone_index(thumb.bone), fb = skeleton.bone_index(pad.bone);
+      std::vector<std::size_t> moving;  // DOFs that move either pad
+      for (std::size_t i = 0; i < chain.dofs.size(); ++i) {
+        const std::vector<int>& sub = chain.subtree[chain.dofs[i].skeleton_joint];
+        if (std::find(sub.begin(), sub.end(), tb) != sub.end() || std::find(sub.begin(), sub.end(), fb) != sub.end())
+          moving.push_back(i);
+      }
+      std::mt19937 rng(1000u + static_cast<unsigned>(f));
+      for (int q = 0; q < options.random_starts; ++q) {
+        Eigen::VectorXd v = rest;
+        for (std::size_t i : moving)
+          v[static_cast<Eigen::Index>(i)] = std::uniform_real_distribution<double>(chain.dofs[i].lo, chain.dofs[i].hi)(rng);
+        starts.push_back(v);
+      }
+    }
+    for (const Eigen::VectorXd& s : starts) {
       Angles a;
-      IkSummary r = inverse_kinematics(skeleton, rig, {target}, to_angles(chain, *s), ik, a);
+      IkSummary r = inverse_kinematics(skeleton, rig, {target}, to_angles(chain, s), ik, a);
       if (!have || r.final_cost < key.ik.final_cost) {
         key.ik = r;
         best = a;

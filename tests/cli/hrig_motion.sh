@@ -32,8 +32,11 @@ python3 - opp.json <<'PY' || fail "opposition keyframes: $(cat opp.json)"
 import json, sys
 k = json.load(open(sys.argv[1]))["figures"]["keyframes"]
 assert [x["finger"] for x in k] == ["dist2", "dist3", "dist4", "dist5"], k
-# The pads touch (the pulp between them is 2 x 3 mm); how far they face each other is reported.
+# The pads touch (the pulp between them is 2 x 3 mm) and nearly face each other: on the
+# phantom's truth rig 8-28° from anti-parallel (measured), 53-89° before its thumb was
+# pronated.
 assert all(x["gap_mm"] < 0.5 for x in k), k
+assert all(x["normal_angle_deg"] < 35 for x in k), k
 PY
 
 # A target 500 mm away cannot be reached: reported, every angle still inside its limits.

@@ -147,6 +147,12 @@ struct OppositionOptions {
   /// apart, the pulp in between (FingertipPad::point is used as given plus this offset).
   double pulp_mm = 3;
   double direction_weight = 1;  ///< of the anti-parallel normals in the pair target
+  /// Besides the rest pose, the previous contact and a flexed pose, each contact is solved
+  /// from this many starts drawn uniformly within the limits of the DOFs that move either
+  /// pad (the others at rest; a fixed seed, so the sequence is reproducible): the opposed
+  /// pose has many local minima. With the pronated phantom thumb the pads end 17-65° from
+  /// facing from the three starts alone, 8-28° from 48 more (2 mm phantom's truth rig).
+  int random_starts = 48;
   IkOptions ik;
 };
 
@@ -169,8 +175,9 @@ struct OppositionSummary {
 /// The thumb pad meets each finger pad in turn, pads anti-parallel (co-planar) at contact.
 /// Keyframes, evenly spaced over [0, duration]: rest, contact(finger 1), [rest,]
 /// contact(finger 2), ..., rest. A contact keyframe is the IK solution of one kPair target
-/// (dist1 pad, finger pad) from the best of three starts (the rest pose, the previous contact,
-/// every DOF a third of the way to its upper limit), regularised towards the rest pose. Contact
+/// (dist1 pad, finger pad) from the best of the starts (the rest pose, the previous contact,
+/// every DOF a third of the way to its upper limit, and random_starts more), regularised
+/// towards the rest pose. Contact
 /// comes first: when the pads cannot both touch and face each other (a rig whose thumb cannot
 /// pronate far enough), the pair is solved again with the normals weighted 0.1, so the gap
 /// closes and the normals turn as far towards anti-parallel as the limits allow; the keyframe

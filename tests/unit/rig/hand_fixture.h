@@ -73,7 +73,7 @@ inline TestHand make_test_hand(bool residuals = true) {
                              std::cos(rad(40)) * std::cos(rad(12)), -std::sin(rad(12)));
   Eigen::Vector3d torigin(-25, -8, -8);
   for (const char* n : {"mc1", "prox1", "dist1"}) {
-    F[n] = frame(torigin, tdir, Eigen::Vector3d(-0.8, 0, 0.6));
+    F[n] = frame(torigin, tdir, Eigen::Vector3d(-1, 0, 0));  // nail radial, as hphantom's
     torigin += (length[n] + gap) * tdir.normalized();
   }
 

@@ -275,7 +275,15 @@ TEST(Opposition, EveryContactClosesTheGap) {
   std::vector<rig::Angles> frames;
   const rig::OppositionSummary s = rig::opposition_sequence(h.skeleton, h.rig, pads, o, frames);
   ASSERT_EQ(s.keyframes.size(), 4u);
-  // The fixture's thumb (like hphantom's) cannot pronate: its pad cannot face a finger pad,
-  // so the contact-first solve closes the gap and leaves the normals tens of degrees apart.
-  for (const auto& k : s.keyframes) EXPECT_LT(k.gap_mm, 0.5) << k.finger;
+  // The fixture's thumb (like hphantom's) is pronated so that its nail faces radially; CMC I
+  // and MP I (2 DOFs each) and IP then turn its pad to within 13-33° of facing each finger
+  // pad (measured). With the nail 43° from dorsal they were 53-89° apart: the pads touched
+  // edge on.
+  double sum = 0;
+  for (const auto& k : s.keyframes) {
+    EXPECT_LT(k.gap_mm, 0.5) << k.finger;
+    EXPECT_LT(k.normal_angle_deg, 40.0) << k.finger;
+    sum += k.normal_angle_deg;
+  }
+  EXPECT_LT(sum / 4, 30.0);
 }
