@@ -7,8 +7,11 @@
 #include <filesystem>
 #include <string>
 
+#include "anatomy.h"
 #include "hand/phantom/phantom.h"
+#include "hand/rig/rig.h"
 #include "hand/rig/skeleton.h"
+#include "poses.h"
 
 namespace hand::bench {
 
@@ -19,14 +22,38 @@ inline double peak_mb() {
   return u.ru_maxrss / 1024.0;
 }
 
+/// Whether the subject in DIR is what the current phantom code makes with options O: its
+/// truth/transforms.json equals the truth rig's forward kinematics of the built-in poses. A
+/// subject cached by older code (another anatomy, other poses) would otherwise be benchmarked
+/// silently in place of the current hand.
+inline bool phantom_is_current(const std::filesystem::path& dir, const phantom::PhantomOptions& o) {
+  try {
+    const rig::Skeleton sk = rig::default_skeleton();
+    const rig::Rig truth = phantom::build_truth_rig(phantom::build_anatomy(sk), o.seed);
+    const rig::PoseTransforms have = rig::load_transforms((dir / "truth" / "transforms.json").string());
+    const std::vector<phantom::PoseSpec> poses = phantom::builtin_poses();
+    if (have.poses.size() != static_cast<std::size_t>(o.poses)) return false;
+    for (int p = 0; p < o.poses; ++p) {
+      const auto T = rig::forward_kinematics(sk, truth, poses[p].angles, phantom::root_motion(p, o.seed));
+      const auto& got = have.poses.at(phantom::pose_name(p));
+      for (std::size_t b = 0; b < sk.bones.size(); ++b)
+        if (!got.at(sk.bones[b].name).matrix().isApprox(T[b].matrix(), 1e-9)) return false;
+    }
+    return true;
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
 /// The phantom subject a benchmark reads: $ENV_VAR when set (an existing subject made with the
-/// same options), else made once under the system temp dir as NAME and kept. make_phantom moves
-/// its staging folder into place only on success, so a folder with skeleton.json is complete.
+/// same options), else made under the system temp dir as NAME and kept, and remade when the
+/// phantom code has changed since. make_phantom moves its staging folder into place only on
+/// success, so a folder with skeleton.json is complete.
 inline std::string cached_phantom(const char* env_var, const phantom::PhantomOptions& o, const std::string& name) {
   if (const char* given = std::getenv(env_var)) return given;
   const std::filesystem::path dir = std::filesystem::temp_directory_path() / name;
-  if (!std::filesystem::exists(dir / "skeleton.json")) {
-    std::fprintf(stderr, "making the phantom %s (once)\n", dir.c_str());
+  if (!std::filesystem::exists(dir / "skeleton.json") || !phantom_is_current(dir, o)) {
+    std::fprintf(stderr, "making the phantom %s (once for this phantom code)\n", dir.c_str());
     phantom::make_phantom(dir.string(), rig::default_skeleton(), o, /*replace=*/true);
   }
   return dir.string();

@@ -31,7 +31,7 @@ PY
 
 expect 0 "refined on the scans" -- "$BIN/hreg" --subject "$W" --summary refined.json
 cp "$W/reg/transforms.json" refined.json.transforms
-errors refined.json.transforms 0.6 6.5   # measured: median 0.35°, max 5.7° (uncertain bones keep ICP's)
+errors refined.json.transforms 0.6 6.5   # measured: median 0.33°, max 4.9° (uncertain bones keep ICP's)
 CHECKS=$((CHECKS + 1))
 python3 - "$W/reg/transforms.json" refined.json <<'PY' || fail "refinement figures missing or too few bones refined"
 import json, sys
@@ -42,7 +42,7 @@ assert s["image_refined"] >= 50, s
 PY
 
 expect 0 "surface ICP only" -- "$BIN/hreg" --subject "$W" --no-image
-errors "$W/reg/transforms.json" 2.5  # measured: median 2.0°, and a 179° flip of dist1 (no max bound)
+errors "$W/reg/transforms.json" 2.5  # measured: median 2.3°, and a 179° flip (no max bound)
 
 mv "$W/seg/p00-cancellous.nii.gz" p00-cancellous.nii.gz
 expect 0 "surface ICP only" -- "$BIN/hreg" --subject "$W"

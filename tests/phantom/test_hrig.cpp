@@ -128,15 +128,17 @@ TEST(HrigFit, FullModelBeatsPartialOnTruthTransforms) {
   std::printf("with residuals: worst axis %.3f deg, centre %.3f mm off the truth rig\n", worst_axis, worst_centre);
   // The truth residuals reach 1.2-1.8° and 0.25-0.45 mm at the range ends, but their part
   // linear in the angle is a tilt of the axis and a shift of the centre: the fit absorbs it
-  // (measured: axes 0.5-4.5° and centres 0.1-0.6 mm off the truth, the most where the range
+  // (measured: axes 0.5-2.4° and centres 0.08-0.46 mm off the truth, the most where the range
   // is small: cmc4 spans 20°). What is left for the residual functions (eq. 2) is the curved
-  // part: measured PM 0.056° / 0.061 mm against FM 0.018° / 0.001 mm.
+  // part: measured PM 0.062° / 0.060 mm against FM 0.017° / 0.002 mm (FM max 0.29°, mp1).
   EXPECT_GT(s.average.pm_rot_deg, 0.03);
   EXPECT_LT(s.average.fm_rot_deg, 0.5 * s.average.pm_rot_deg);
   EXPECT_LT(s.average.fm_trans_mm, 0.25 * s.average.pm_trans_mm);
   EXPECT_LT(s.average.fm_rot_max_deg, 0.3);
   EXPECT_LT(s.average.fm_trans_max_mm, 0.1);
-  // No sign flip or swapped axes (those are 90-180° off), only the absorbed residual.
+  // No sign flip or swapped axes (those are 90-180° off), only the absorbed residual. This
+  // needs the poses to vary each 2-DOF joint's angles independently: with cmc1's flexion and
+  // abduction on one diagonal its axes were 7.3° off.
   EXPECT_LT(worst_axis, 5.0);
   EXPECT_LT(worst_centre, 1.0);
 
@@ -160,7 +162,7 @@ TEST(HrigFit, FullModelBeatsPartialOnTruthTransforms) {
   EXPECT_LT(rot, 4 * 0.3);
   EXPECT_LT(trans, 1.0);
   // An unseen pose is predicted better with the residual functions than without (measured
-  // 0.058° / 0.007 mm against 0.087° / 0.069 mm): the ridge of fit_residuals keeps the
+  // 0.050° / 0.006 mm against 0.094° / 0.069 mm): the ridge of fit_residuals keeps the
   // quadratics from extrapolating wildly.
   EXPECT_LT(s.loo_average.fm_rot_deg, s.loo_average.pm_rot_deg);
   EXPECT_LT(s.loo_average.fm_trans_mm, 0.5 * s.loo_average.pm_trans_mm);

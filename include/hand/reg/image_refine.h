@@ -37,7 +37,8 @@ struct ImageRefineOptions {
   /// median / max): 0.8 mm fixture from ICP 1.9° / 179°: no gate 0.42° / 3.9°, this default
   /// 0.42° / 5.7°, (1°, 3) 0.70° / 5.7°; 1 mm bench from 1.5° everywhere: no gate 0.59° /
   /// 6.7°, this default 0.71° / 4.3°, (1°, 3) 1.5° / 2.4° (before match_interpolation; with it
-  /// this default gives 0.35° / 5.7° and 0.57° / 4.5°). At 0.5 mm every bone is below 1°.
+  /// this default gives 0.33° / 4.9° and 0.59° / 4.7°, on the phantom with its re-posed
+  /// thumb). At 0.5 mm no bone is less sure than 0.8°.
   double max_sigma_deg = 2.0;
   double significance = 3.0;
   /// refine_pose, second pass: neighbours whose refined motion differs from a bone's by at
@@ -56,7 +57,8 @@ struct ImageRefineOptions {
   /// h: the spacing along each axis): what trilinear interpolation of the pose scan adds on
   /// average. Demo (12 poses at 0.5 mm, 297 bone poses), rotation error median / max:
   /// without 0.098° / 1.29°, with 0.091° / 0.98°; on a noiseless phantom 0.079° / 1.09°
-  /// against 0.062° / 0.83°.
+  /// against 0.062° / 0.83° (the phantom before its thumb was re-posed; after: 0.091° /
+  /// 1.12°, the maximum the pisiform's share of the neutral scan's noise).
   bool match_interpolation = true;
 };
 
