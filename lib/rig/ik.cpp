@@ -6,8 +6,8 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <random>
 #include <limits>
+#include <random>
 #include <set>
 
 #include "hand/core/error.h"
