@@ -166,22 +166,21 @@ json make_phantom(const std::string& dir, const rig::Skeleton& skeleton, const P
   figures["seconds_bone_meshes"] = t.seconds();
 
   // Poses: forward kinematics of the truth rig from each pose's root motion.
-  rig::PoseTransforms transforms;
+  const rig::PoseTransforms transforms = pose_transforms(skeleton, truth_rig, poses, o.seed);
   io::CsvTable angles;
   angles.header = {"pose"};
   for (const auto& d : skeleton.dof_names()) angles.header.push_back(d);
   std::vector<std::vector<Eigen::Isometry3d>> pose_T(poses.size());
   for (std::size_t p = 0; p < poses.size(); ++p) {
     check_pose_angles(skeleton, poses[p].angles, "built-in pose " + pose_name(static_cast<int>(p)));
-    pose_T[p] = rig::forward_kinematics(skeleton, truth_rig, poses[p].angles,
-                                        root_motion(static_cast<int>(p), o.seed));
+    const auto& bones = transforms.poses.at(pose_name(static_cast<int>(p)));
+    for (const auto& b : skeleton.bones) pose_T[p].push_back(bones.at(b.name));
     std::vector<std::string> row = {pose_name(static_cast<int>(p))};
     for (const auto& d : skeleton.dof_names()) {
       auto it = poses[p].angles.find(d);
       row.push_back(io::format_number(it == poses[p].angles.end() ? 0.0 : it->second));
     }
     angles.rows.push_back(row);
-    for (int b = 0; b < nb; ++b) transforms.poses[pose_name(static_cast<int>(p))][A.bones[b].name] = pose_T[p][b];
   }
   io::write_csv(out("truth/angles.csv"), angles);
   rig::save_transforms(out("truth/transforms.json"), transforms);

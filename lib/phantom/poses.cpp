@@ -145,6 +145,18 @@ Eigen::Isometry3d root_motion(int pose, std::uint64_t seed) {
   return T;
 }
 
+rig::PoseTransforms pose_transforms(const rig::Skeleton& skeleton, const rig::Rig& rig,
+                                    const std::vector<PoseSpec>& poses, std::uint64_t seed) {
+  rig::PoseTransforms out;
+  for (std::size_t p = 0; p < poses.size(); ++p) {
+    const int pose = static_cast<int>(p);
+    const std::vector<rig::Rigid> T = rig::forward_kinematics(skeleton, rig, poses[p].angles, root_motion(pose, seed));
+    auto& bones = out.poses[pose_name(pose)];
+    for (std::size_t b = 0; b < skeleton.bones.size(); ++b) bones[skeleton.bones[b].name] = T[b];
+  }
+  return out;
+}
+
 void check_pose_angles(const rig::Skeleton& skeleton, const rig::Angles& angles, const std::string& what) {
   for (const auto& [name, value] : angles) {
     bool found = false;

@@ -23,6 +23,12 @@ std::vector<PoseSpec> builtin_poses();
 /// (identity for pose 0): 1.5-4° and 1-4 mm, drawn from `seed`.
 Eigen::Isometry3d root_motion(int pose, std::uint64_t seed);
 
+/// Every bone's transform (neutral world -> pose world) in each of `poses`, keyed as in
+/// truth/transforms.json ("pNN", bone name): the rig's forward kinematics from pose p's
+/// root_motion(p, seed). hphantom writes exactly these for its truth rig.
+rig::PoseTransforms pose_transforms(const rig::Skeleton& skeleton, const rig::Rig& rig,
+                                    const std::vector<PoseSpec>& poses, std::uint64_t seed);
+
 /// Throws hand::Error naming `what` when an angle is unknown or outside its range.
 void check_pose_angles(const rig::Skeleton& skeleton, const rig::Angles& angles, const std::string& what);
 

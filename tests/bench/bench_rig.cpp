@@ -46,12 +46,7 @@ Eigen::MatrixXd surface_points(const phantom::BoneShape& b) {
 
 Data make_data() {
   Data d;
-  const auto poses = phantom::builtin_poses();
-  for (std::size_t p = 0; p < poses.size(); ++p) {
-    const auto W = rig::forward_kinematics(d.sk, d.rig, poses[p].angles, phantom::root_motion(static_cast<int>(p), 1));
-    for (std::size_t b = 0; b < d.sk.bones.size(); ++b)
-      d.T.poses[phantom::pose_name(static_cast<int>(p))][d.sk.bones[b].name] = W[b];
-  }
+  d.T = phantom::pose_transforms(d.sk, d.rig, phantom::builtin_poses(), 1);
   for (const auto& b : d.A.bones) d.V.push_back(surface_points(b));
   return d;
 }

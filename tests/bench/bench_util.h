@@ -31,14 +31,13 @@ inline bool phantom_is_current(const std::filesystem::path& dir, const phantom::
     const rig::Skeleton sk = rig::default_skeleton();
     const rig::Rig truth = phantom::build_truth_rig(phantom::build_anatomy(sk), o.seed);
     const rig::PoseTransforms have = rig::load_transforms((dir / "truth" / "transforms.json").string());
-    const std::vector<phantom::PoseSpec> poses = phantom::builtin_poses();
-    if (have.poses.size() != static_cast<std::size_t>(o.poses)) return false;
-    for (int p = 0; p < o.poses; ++p) {
-      const auto T = rig::forward_kinematics(sk, truth, poses[p].angles, phantom::root_motion(p, o.seed));
-      const auto& got = have.poses.at(phantom::pose_name(p));
-      for (std::size_t b = 0; b < sk.bones.size(); ++b)
-        if (!got.at(sk.bones[b].name).matrix().isApprox(T[b].matrix(), 1e-9)) return false;
-    }
+    std::vector<phantom::PoseSpec> poses = phantom::builtin_poses();
+    poses.resize(static_cast<std::size_t>(o.poses));
+    const rig::PoseTransforms want = phantom::pose_transforms(sk, truth, poses, o.seed);
+    if (have.poses.size() != want.poses.size()) return false;
+    for (const auto& [pose, bones] : want.poses)
+      for (const auto& [bone, T] : bones)
+        if (!have.poses.at(pose).at(bone).matrix().isApprox(T.matrix(), 1e-9)) return false;
     return true;
   } catch (const std::exception&) {
     return false;

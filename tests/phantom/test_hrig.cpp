@@ -55,13 +55,7 @@ const Truth& truth() {
 
 rig::PoseTransforms transforms_of(const rig::Rig& r) {
   const Truth& t = truth();
-  rig::PoseTransforms out;
-  for (std::size_t p = 0; p < t.poses.size(); ++p) {
-    const auto T = rig::forward_kinematics(t.sk, r, t.poses[p].angles,
-                                           phantom::root_motion(static_cast<int>(p), 1));
-    for (std::size_t b = 0; b < t.sk.bones.size(); ++b) out.poses[phantom::pose_name(static_cast<int>(p))][t.sk.bones[b].name] = T[b];
-  }
-  return out;
+  return phantom::pose_transforms(t.sk, r, t.poses, 1);
 }
 
 rig::Rig without_residuals(rig::Rig r) {
