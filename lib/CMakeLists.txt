@@ -30,6 +30,6 @@ hand_module(io DEPS nlohmann_json::nlohmann_json hand_nifti ZLIB::ZLIB OpenMeshC
 hand_module(rig DEPS nlohmann_json::nlohmann_json Ceres::ceres)
 hand_module(mesh DEPS CGAL::CGAL TBB::tbb)
 hand_module(seg DEPS TBB::tbb nlohmann_json::nlohmann_json hand_cholmod)
-hand_module(tet DEPS hand_tetgen)
+hand_module(tet DEPS hand_tetgen TBB::tbb nlohmann_json::nlohmann_json)
 hand_module(phantom DEPS TBB::tbb nlohmann_json::nlohmann_json)
 hand_module(reg DEPS PkgConfig::FLANN TBB::tbb)

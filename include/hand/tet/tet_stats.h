@@ -11,6 +11,15 @@ double radius_ratio(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Ei
 double signed_volume(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c,
                      const Eigen::Vector3d& d);
 
+/// Smallest of the six dihedral angles (degrees); 0 for a flat tet.
+double min_dihedral_angle(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c,
+                          const Eigen::Vector3d& d);
+
+/// Circumradius over shortest edge (TetGen's -q measure): 0.61 for the regular tet,
+/// infinite when flat.
+double radius_edge_ratio(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& c,
+                         const Eigen::Vector3d& d);
+
 struct TetStats {
   int vertices = 0, tets = 0;
   int unreferenced_vertices = 0;
@@ -22,6 +31,8 @@ struct TetStats {
   double min_volume = 0, max_volume = 0;
   double min_radius_ratio = 0, mean_radius_ratio = 0;
   int worst_tet = -1;       ///< index of the tet with the smallest radius ratio
+  double min_dihedral_deg = 0;  ///< smallest dihedral angle of any tet
+  double max_radius_edge = 0;   ///< largest circumradius / shortest edge
   Eigen::Vector3d lo = Eigen::Vector3d::Zero(), hi = Eigen::Vector3d::Zero();
 };
 

@@ -1,0 +1,352 @@
+// htet's stage, step by step (issue 13). Geometry queries go through hand::mesh, so that no
+// CGAL header is compiled here.
+#include "face_geometry.h"
+#include "hand/tet/hand_tets.h"
+
+#include <tbb/parallel_for.h>
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <functional>
+#include <set>
+
+#include "hand/core/error.h"
+#include "hand/core/log.h"
+#include "hand/core/progress.h"
+#include "hand/mesh/boolean.h"
+#include "hand/mesh/mesh_query.h"
+#include "hand/mesh/mesh_stats.h"
+#include "hand/mesh/surface_distance.h"
+#include "hand/tet/tet_stats.h"
+#include "steps.h"
+
+namespace hand::tet {
+namespace {
+
+using detail::face_centroid;
+using detail::face_area;
+
+using nlohmann::json;
+
+
+
+void require_closed(const TriMesh& m, const std::string& what) {
+  const mesh::MeshStats s = mesh::mesh_stats(m.V, m.F);
+  if (!s.closed || !s.manifold || !s.oriented)
+    throw Error(what, std::string(!s.closed ? "not closed (" + std::to_string(s.boundary_edges) + " boundary edges)"
+                                  : !s.manifold ? "not manifold (" + std::to_string(s.nonmanifold_edges) +
+                                                      " non-manifold edges)"
+                                                : "not consistently oriented") +
+                          "; it cannot bound the soft tissue");
+  if (s.components != 1 && what.find("bone") == std::string::npos)
+    throw Error(what, std::to_string(s.components) + " components; the skin must be one closed surface");
+}
+
+// Checks the inputs: meshes valid and closed, every bone with a rig joint or a parent, the
+// rig matching the skeleton, every bone inside the skin.
+void check_inputs(const HandTetInputs& in, const mesh::MeshQuery& skin) {
+  io::validate_mesh(in.skin.V, in.skin.F, in.skin_path);
+  require_closed(in.skin, in.skin_path);
+  const rig::Skeleton& S = in.skeleton;
+  if (in.bones.size() != S.bones.size()) throw Error(in.bones_dir, "bone list does not match the skeleton");
+  int present = 0;
+  for (std::size_t b = 0; b < S.bones.size(); ++b) {
+    const TriMesh& m = in.bones[b];
+    if (m.F.rows() == 0) continue;
+    ++present;
+    const std::string what = in.bones_dir + "/" + S.bones[b].name + ".obj";
+    io::validate_mesh(m.V, m.F, what);
+    require_closed(m, what);
+    const int j = S.joint_of_child(static_cast<int>(b));
+    if (j >= 0 && in.rig.joint_index(S.joints[j].name) < 0)
+      throw Error(in.rig_path, "no joint '" + S.joints[j].name + "' for bone '" + S.bones[b].name + "'");
+    for (Eigen::Index v = 0; v < m.V.rows(); ++v)
+      if (!skin.inside(m.V.row(v).transpose()))
+        throw Error(what, "vertex " + std::to_string(v) + " lies outside the skin " + in.skin_path);
+  }
+  if (present == 0) throw Error(in.bones_dir, "no bone meshes");
+  for (const auto& j : S.joints)
+    if (in.bones[j.child].F.rows() > 0 && in.rig.joint_index(j.name) < 0)
+      throw Error(in.rig_path, "no joint '" + j.name + "' (the skeleton's joint of '" + S.bones[j.child].name + "')");
+}
+
+// The skin's crease labels: the input's, or computed from the rig.
+Eigen::VectorXi crease_input(const HandTetInputs& in, const HandTetOptions& o, json& fig) {
+  const bool labelled = in.skin.face_labels.size() == in.skin.F.rows() && in.skin.face_labels.maxCoeff() > 0;
+  fig["creases_from"] = labelled && !o.auto_creases ? "input labels" : "rig";
+  if (labelled && !o.auto_creases) return in.skin.face_labels;
+  return auto_creases(in.skin, in.bones, in.skeleton, in.rig, o.crease_band_mm);
+}
+
+// Remeshed bones, welded where they overlap; face labels = bone index.
+TriMesh inner_surface(const HandTetInputs& in, const HandTetOptions& o, json& fig) {
+  const rig::Skeleton& S = in.skeleton;
+  std::vector<int> bone;
+  for (std::size_t b = 0; b < S.bones.size(); ++b)
+    if (in.bones[b].F.rows() > 0) bone.push_back(static_cast<int>(b));
+  std::vector<TriMesh> parts(bone.size());
+  std::vector<std::string> names(bone.size());
+  mesh::RemeshOptions ro;
+  ro.coarse_mm = o.bone_mm;
+  ro.grading = 0;
+  tbb::parallel_for(std::size_t(0), bone.size(), [&](std::size_t i) {
+    TriMesh m = in.bones[bone[i]];
+    m.face_labels.resize(0);
+    parts[i] = mesh::remesh_regions(m, ro);
+    names[i] = in.bones_dir + "/" + S.bones[bone[i]].name + ".obj (remeshed)";
+  });
+  Eigen::VectorXi part;
+  mesh::UnionSummary us;
+  TriMesh inner = mesh::mesh_union(parts, names, part, &us);
+  inner.face_labels.resize(part.size());
+  for (Eigen::Index f = 0; f < part.size(); ++f) inner.face_labels[f] = bone[part[f]];
+  json pairs = json::array();
+  for (const auto& [a, b] : us.overlapping) pairs.push_back({S.bones[bone[a]].name, S.bones[bone[b]].name});
+  fig["inner"] = {{"faces", inner.F.rows()},     {"vertices", inner.V.rows()},
+                  {"overlapping_bones", pairs},  {"welded_groups", us.merged_groups},
+                  {"min_angle_deg", mesh::min_triangle_angle(inner.V, inner.F)}};
+  return inner;
+}
+
+// Outer and inner as one complex; nothing may cross.
+void check_complex(const TriMesh& outer, const TriMesh& inner, const HandTetInputs& in, Eigen::MatrixXd& V,
+                   Eigen::MatrixXi& F) {
+  const Eigen::Index no = outer.V.rows();
+  V.resize(no + inner.V.rows(), 3);
+  V << outer.V, inner.V;
+  F.resize(outer.F.rows() + inner.F.rows(), 3);
+  F << outer.F, (inner.F.array() + static_cast<int>(no)).matrix();
+  const auto pairs = mesh::self_intersecting_pairs(V, F, 20);
+  if (pairs.empty()) return;
+  const Eigen::Index nf = outer.F.rows();
+  auto name = [&](int f) {
+    return f < nf ? "skin face " + std::to_string(f)
+                  : "bone '" + in.skeleton.bones[inner.face_labels[f - nf]].name + "' face " + std::to_string(f - nf);
+  };
+  auto at = [&](int f) {
+    const Eigen::Vector3d c = (V.row(F(f, 0)) + V.row(F(f, 1)) + V.row(F(f, 2))).transpose() / 3.0;
+    char buf[96];
+    std::snprintf(buf, sizeof buf, " at (%.1f, %.1f, %.1f)", c.x(), c.y(), c.z());
+    return std::string(buf);
+  };
+  std::string list;
+  for (std::size_t i = 0; i < std::min<std::size_t>(pairs.size(), 5); ++i)
+    list += (i ? "; " : "") + name(pairs[i].first) + " x " + name(pairs[i].second) + at(pairs[i].first);
+  throw Error(in.skin_path, "the remeshed skin and bone surfaces intersect (" + std::to_string(pairs.size()) +
+                                (pairs.size() >= 20 ? "+" : "") + " face pairs: " + list +
+                                "); TetGen was not run");
+}
+
+// One point strictly inside each connected component of the inner surface.
+Eigen::MatrixXd hole_points(const TriMesh& inner) {
+  const Eigen::Index nv = inner.V.rows();
+  std::vector<int> up(nv);
+  for (Eigen::Index i = 0; i < nv; ++i) up[i] = static_cast<int>(i);
+  std::function<int(int)> find = [&](int i) { return up[i] == i ? i : up[i] = find(up[i]); };
+  for (Eigen::Index f = 0; f < inner.F.rows(); ++f)
+    for (int k = 1; k < 3; ++k) up[find(inner.F(f, k))] = find(inner.F(f, 0));
+  std::map<int, std::vector<int>> comp;
+  for (Eigen::Index f = 0; f < inner.F.rows(); ++f) comp[find(inner.F(f, 0))].push_back(static_cast<int>(f));
+  std::vector<Eigen::Vector3d> holes;
+  for (const auto& [root, faces] : comp) {
+    Eigen::MatrixXi F(faces.size(), 3);
+    for (std::size_t i = 0; i < faces.size(); ++i) F.row(i) = inner.F.row(faces[i]);
+    const mesh::MeshQuery q(inner.V, F, "inner surface");
+    // Faces by decreasing area: a point a little inside the largest that works.
+    std::vector<int> order(faces.size());
+    for (std::size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
+    std::sort(order.begin(), order.end(),
+              [&](int a, int b) { return face_area(inner, faces[a]) > face_area(inner, faces[b]); });
+    bool found = false;
+    for (std::size_t k = 0; k < std::min<std::size_t>(order.size(), 50) && !found; ++k) {
+      const int f = faces[order[k]];
+      const Eigen::Vector3d a = inner.V.row(inner.F(f, 0)), b = inner.V.row(inner.F(f, 1)), c = inner.V.row(inner.F(f, 2));
+      const Eigen::Vector3d n = (b - a).cross(c - a).normalized();
+      for (double depth : {0.3, 0.1, 0.03}) {
+        const Eigen::Vector3d p = (a + b + c) / 3.0 - depth * n;
+        if (q.inside(p) && q.distance(p) > 0.5 * depth) {
+          holes.push_back(p);
+          found = true;
+          break;
+        }
+      }
+    }
+    if (!found) throw Error("inner surface: no interior point found for a bone component of " +
+                            std::to_string(faces.size()) + " faces (too thin to tetrahedralize)");
+  }
+  Eigen::MatrixXd H(holes.size(), 3);
+  for (std::size_t i = 0; i < holes.size(); ++i) H.row(i) = holes[i];
+  return H;
+}
+
+// Mean incident edge length of each vertex (TetGen's size field at the surfaces).
+Eigen::VectorXd vertex_sizes(const Eigen::MatrixXd& V, const Eigen::MatrixXi& F) {
+  Eigen::VectorXd sum = Eigen::VectorXd::Zero(V.rows()), cnt = Eigen::VectorXd::Zero(V.rows());
+  for (Eigen::Index f = 0; f < F.rows(); ++f)
+    for (int k = 0; k < 3; ++k) {
+      const int a = F(f, k), b = F(f, (k + 1) % 3);
+      const double l = (V.row(a) - V.row(b)).norm();
+      sum[a] += l;
+      sum[b] += l;
+      cnt[a] += 1;
+      cnt[b] += 1;
+    }
+  return sum.cwiseQuotient(cnt.cwiseMax(1.0));
+}
+
+// Whether the boundary faces of the tets are exactly the complex's triangles.
+bool boundary_matches(const TetMesh& m, const Eigen::MatrixXi& F) {
+  std::map<std::array<int, 3>, int> count;
+  static const int kFaces[4][3] = {{1, 2, 3}, {0, 2, 3}, {0, 1, 3}, {0, 1, 2}};
+  for (Eigen::Index t = 0; t < m.T.rows(); ++t)
+    for (const auto& f : kFaces) {
+      std::array<int, 3> k = {m.T(t, f[0]), m.T(t, f[1]), m.T(t, f[2])};
+      std::sort(k.begin(), k.end());
+      ++count[k];
+    }
+  std::set<std::array<int, 3>> boundary, input;
+  for (const auto& [k, n] : count)
+    if (n == 1) boundary.insert(k);
+  for (Eigen::Index f = 0; f < F.rows(); ++f) {
+    std::array<int, 3> k = {F(f, 0), F(f, 1), F(f, 2)};
+    std::sort(k.begin(), k.end());
+    input.insert(k);
+  }
+  return boundary == input;
+}
+
+// Drops the tets marked and the vertices no tet uses; old_to_new maps vertices (-1: gone).
+void remove_tets(TetMesh& m, const std::vector<char>& remove, std::vector<int>& old_to_new) {
+  std::vector<char> used(m.V.rows(), 0);
+  int kept = 0;
+  for (Eigen::Index t = 0; t < m.T.rows(); ++t)
+    if (!remove[t]) {
+      ++kept;
+      for (int k = 0; k < 4; ++k) used[m.T(t, k)] = 1;
+    }
+  old_to_new.assign(m.V.rows(), -1);
+  int nv = 0;
+  for (Eigen::Index v = 0; v < m.V.rows(); ++v)
+    if (used[v]) old_to_new[v] = nv++;
+  Eigen::MatrixXd V(nv, 3);
+  for (Eigen::Index v = 0; v < m.V.rows(); ++v)
+    if (used[v]) V.row(old_to_new[v]) = m.V.row(v);
+  Eigen::MatrixXi T(kept, 4);
+  int row = 0;
+  for (Eigen::Index t = 0; t < m.T.rows(); ++t)
+    if (!remove[t]) {
+      for (int k = 0; k < 4; ++k) T(row, k) = old_to_new[m.T(t, k)];
+      ++row;
+    }
+  m.V = std::move(V);
+  m.T = std::move(T);
+}
+
+// Output crease labels: 1 + joint index (finger-joint creases: nearest joint with DOFs;
+// palm lines: nearest MP joint), nails 1000 + bone.
+Eigen::VectorXi label_creases(const TriMesh& outer, const rig::Skeleton& S, const rig::Rig& rig) {
+  Eigen::VectorXi out = Eigen::VectorXi::Zero(outer.F.rows());
+  for (Eigen::Index f = 0; f < outer.F.rows(); ++f) {
+    const int l = outer.face_labels.size() == outer.F.rows() ? outer.face_labels[f] : 0;
+    if (l != kInputCrease && l != kInputPalm) continue;
+    const Eigen::Vector3d c = face_centroid(outer, f);
+    double best = 1e300;
+    for (std::size_t j = 0; j < S.joints.size(); ++j) {
+      const int r = rig.joint_index(S.joints[j].name);
+      if (r < 0 || rig.joints[r].dofs == 0) continue;
+      if (l == kInputPalm && S.joints[j].name.rfind("mp", 0) != 0) continue;
+      const double d = (rig.joints[r].center - c).norm();
+      if (d < best) {
+        best = d;
+        out[f] = static_cast<int>(j) + 1;
+      }
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+HandTets build_hand_tets(const HandTetInputs& in, const HandTetOptions& o) {
+  HandTets r;
+  json& fig = r.figures;
+  const rig::Skeleton& S = in.skeleton;
+  Timer t;
+  const mesh::MeshQuery skin_query(in.skin.V, in.skin.F, in.skin_path);
+  check_inputs(in, skin_query);
+  r.seconds["check"] = t.seconds();
+
+  t.reset();
+  TriMesh skin = in.skin;
+  skin.face_labels = crease_input(in, o, fig);
+  r.seconds["creases"] = t.seconds();
+
+  t.reset();
+  mesh::RemeshSummary rs;
+  r.outer = mesh::remesh_regions(skin, o.skin, &rs);
+  Eigen::VectorXd dist;
+  mesh::point_mesh_distances(in.skin.V, in.skin.F, r.outer.V, dist);
+  fig["outer"] = {{"input_faces", rs.input_faces},         {"faces", rs.output_faces},
+                  {"vertices", rs.output_vertices},        {"stages", rs.stages}, {"repaired_faces", rs.repaired_faces},
+                  {"min_angle_deg", rs.min_angle_deg},     {"mean_edge_crease_mm", rs.mean_edge_fine},
+                  {"mean_edge_other_mm", rs.mean_edge_coarse}, {"distance_to_input_mean_mm", dist.mean()},
+                  {"distance_to_input_max_mm", dist.maxCoeff()}};
+  r.seconds["remesh_skin"] = t.seconds();
+
+  t.reset();
+  r.inner = inner_surface(in, o, fig);
+  r.seconds["inner"] = t.seconds();
+
+  t.reset();
+  Eigen::MatrixXd V;
+  Eigen::MatrixXi F;
+  check_complex(r.outer, r.inner, in, V, F);
+  const mesh::MeshQuery outer_query(r.outer.V, r.outer.F, "remeshed skin");
+  for (Eigen::Index v = 0; v < r.inner.V.rows(); ++v)
+    if (!outer_query.inside(r.inner.V.row(v).transpose()))
+      throw Error(in.bones_dir, "bone '" + S.bones[r.inner.face_labels[0]].name +
+                                    "': the remeshed bones reach outside the remeshed skin");
+  r.seconds["check_surfaces"] = t.seconds();
+
+  t.reset();
+  TetgenSummary ts;
+  r.mesh = tetrahedralize(V, F, hole_points(r.inner), o.size_field ? vertex_sizes(V, F) : Eigen::VectorXd(),
+                          o.tetgen, &ts);
+  fig["tetgen"] = {{"switches", ts.switches}, {"tets", ts.tets}, {"vertices", ts.vertices}, {"holes", ts.holes},
+                   {"seconds", ts.seconds}, {"boundary_is_input", boundary_matches(r.mesh, F)}};
+  r.seconds["tetgen"] = t.seconds();
+
+  t.reset();
+  std::map<std::string, int> per_joint;
+  const std::vector<char> remove = joint_tets(r.mesh, r.inner, static_cast<int>(r.outer.V.rows()), S, o, &per_joint);
+  std::vector<int> old_to_new;
+  remove_tets(r.mesh, remove, old_to_new);
+  fig["joint_tets_removed"] = per_joint;
+  r.seconds["joint_tets"] = t.seconds();
+
+  t.reset();
+  json sweep;
+  const std::vector<char> in_u = swept_articular_vertices(r.inner, in.bones, S, in.rig, o, &sweep);
+  fig["sweep"] = sweep;
+  r.seconds["sweep"] = t.seconds();
+
+  t.reset();
+  const Eigen::VectorXi outer_kind = r.outer.face_labels;
+  r.outer.face_labels = label_creases(r.outer, S, in.rig);
+  for (Eigen::Index f = 0; f < outer_kind.size(); ++f)
+    if (outer_kind[f] == kInputNail) r.outer.face_labels[f] = 0;
+  detail::attach_constraints(r, in, o, in_u, old_to_new, outer_kind);
+  r.seconds["constraints"] = t.seconds();
+
+  t.reset();
+  detail::assign_materials(r, in, o);
+  r.seconds["materials"] = t.seconds();
+
+  detail::summarise(r, S);
+  return r;
+}
+
+}  // namespace hand::tet

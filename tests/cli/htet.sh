@@ -1,0 +1,74 @@
+# htet on the phantom fixture's truth bones and rig (explicit mode), then bad input: each
+# case exits 2 naming the file and leaves no tet folder behind.
+source "$(dirname "$0")/common.sh"
+S="${HAND_FIXTURE_SUBJECT:?the phantom fixture subject}"
+B="$S/truth/bones/p00/full"
+R="$S/truth/rig.json"
+K="$S/skeleton.json"
+SKIN="$S/skin/neutral.ply"
+
+expect 0 "tets" -- "$BIN/htet" --skin "$SKIN" --bones "$B" --rig "$R" --skeleton "$K" --out good --summary good.json
+valid_json good.json
+valid_json good/constraints.json
+CHECKS=$((CHECKS + 1))
+python3 - good.json <<'PY' || fail "htet figures out of bounds"
+import json, sys
+f = json.load(open(sys.argv[1]))["figures"]
+q = f["quality"]
+print(f"{f['tets']} tets, min dihedral {q['min_dihedral_deg']:.2f}, max radius-edge {q['max_radius_edge']:.2f}, "
+      f"inverted {q['inverted']}, constraints {f['constraints']['total']}")
+assert q["inverted"] == 0 and q["degenerate"] == 0
+assert f["tetgen"]["boundary_is_input"] is True
+assert not f["constraints"]["bones_without"], f["constraints"]["bones_without"]
+PY
+
+# Bad input.
+python3 - "$S/skin/neutral.obj" <<'PY'
+import sys
+lines = open(sys.argv[1]).read().splitlines()
+faces = [i for i, l in enumerate(lines) if l.startswith("f ")]
+open("open.obj", "w").write("\n".join(l for i, l in enumerate(lines) if i != faces[0]) + "\n")
+verts = [i for i, l in enumerate(lines) if l.startswith("v ")]
+lines[verts[3]] = "v nan 0 0"
+open("nan.obj", "w").write("\n".join(lines) + "\n")
+PY
+mkdir -p far && cp "$B"/*.obj far/
+python3 - far/mid3.obj <<'PY'
+import sys
+out = []
+for l in open(sys.argv[1]):
+    if l.startswith("v "):
+        x, y, z = map(float, l.split()[1:4]); l = f"v {x} {y + 80} {z}\n"
+    out.append(l)
+open(sys.argv[1], "w").write("".join(out))
+PY
+python3 - "$R" <<'PY'
+import json, sys
+r = json.load(open(sys.argv[1]))
+r["joints"] = [j for j in r["joints"] if j["name"] != "pip3"]
+json.dump(r, open("nopip3.json", "w"))
+PY
+echo -n "" > empty.json
+echo '{"crease": {"E_Pa": -5}}' > badE.json
+echo '{"crease": {"nu": 0.5}}' > badnu.json
+
+expect 2 "missing" -- "$BIN/htet" --skin nosuch.ply --bones "$B" --rig "$R" --skeleton "$K" --out t1
+absent t1
+expect 2 "open.obj: not closed" -- "$BIN/htet" --skin open.obj --bones "$B" --rig "$R" --skeleton "$K" --out t2
+absent t2
+expect 2 "nan.obj" -- "$BIN/htet" --skin nan.obj --bones "$B" --rig "$R" --skeleton "$K" --out t3
+absent t3
+expect 2 "outside the skin" -- "$BIN/htet" --skin "$SKIN" --bones far --rig "$R" --skeleton "$K" --out t4
+absent t4
+expect 2 "no joint 'pip3'" -- "$BIN/htet" --skin "$SKIN" --bones "$B" --rig nopip3.json --skeleton "$K" --out t5
+absent t5
+expect 2 "empty.json" -- "$BIN/htet" --skin "$SKIN" --bones "$B" --rig "$R" --skeleton "$K" --out t6 --materials empty.json
+absent t6
+expect 2 "E_Pa" -- "$BIN/htet" --skin "$SKIN" --bones "$B" --rig "$R" --skeleton "$K" --out t7 --materials badE.json
+absent t7
+expect 2 "nu" -- "$BIN/htet" --skin "$SKIN" --bones "$B" --rig "$R" --skeleton "$K" --out t8 --materials badnu.json
+absent t8
+expect 1 "" -- "$BIN/htet" --skin "$SKIN" --out t9
+absent t9
+expect 2 "rig/rig.json: missing (run hrig fit" -- "$BIN/htet" --subject "$S"
+finish

@@ -1,0 +1,155 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "finger_fixture.h"
+#include "hand/core/error.h"
+#include "hand/io/tet_io.h"
+#include "hand/mesh/mesh_query.h"
+#include "hand/mesh/surface_distance.h"
+#include "hand/tet/tet_stats.h"
+#include "test_util.h"
+
+using namespace hand;
+
+namespace {
+
+const tet::HandTets& finger() {
+  static const tet::HandTets r = tet::build_hand_tets(test::finger_inputs(), tet::HandTetOptions());
+  return r;
+}
+
+// Whether some tet contains p (barycentric coordinates all >= 0).
+bool covered(const TetMesh& m, const Eigen::Vector3d& p) {
+  for (Eigen::Index t = 0; t < m.T.rows(); ++t) {
+    const Eigen::Vector3d a = m.V.row(m.T(t, 0)), b = m.V.row(m.T(t, 1)), c = m.V.row(m.T(t, 2)),
+                          d = m.V.row(m.T(t, 3));
+    Eigen::Matrix3d M;
+    M << b - a, c - a, d - a;
+    const Eigen::Vector3d l = M.partialPivLu().solve(p - a);
+    if (l.minCoeff() >= -1e-9 && l.sum() <= 1 + 1e-9) return true;
+  }
+  return false;
+}
+
+}  // namespace
+
+TEST(HandTets, FingerMeshIsValidAndKeepsItsSurfaces) {
+  const tet::HandTets& r = finger();
+  const tet::TetStats s = tet::tet_stats(r.mesh.V, r.mesh.T);
+  EXPECT_GT(s.tets, 5000);
+  EXPECT_EQ(s.inverted, 0);
+  EXPECT_EQ(s.degenerate, 0);
+  EXPECT_GT(s.min_dihedral_deg, 5.5);  // measured 8.35 deg
+  EXPECT_TRUE(r.figures["tetgen"]["boundary_is_input"].get<bool>());
+  // Volume: skin capsule less the bones, less the removed joint tets (a little).
+  const double skin = M_PI * 81 * 85 + 4.0 / 3 * M_PI * 729;
+  const double bones = 4.0 / 3 * M_PI * 27 + M_PI * 16 * 29 + 4.0 / 3 * M_PI * 64 + M_PI * 3.5 * 3.5 * 32.5 +
+                       4.0 / 3 * M_PI * 3.5 * 3.5 * 3.5;
+  EXPECT_NEAR(s.volume, skin - bones, 0.01 * (skin - bones));  // measured -0.66%
+}
+
+TEST(HandTets, RemeshedSkinIsFineOnTheCreaseAndCoarseElsewhere) {
+  const tet::HandTets& r = finger();
+  const auto& o = r.figures["outer"];
+  EXPECT_NEAR(o["mean_edge_crease_mm"].get<double>(), 0.5, 0.05);  // measured 0.506
+  // The coarse side includes the transition bands (measured 2.09 mm).
+  EXPECT_NEAR(o["mean_edge_other_mm"].get<double>(), 2.1, 0.3);
+  EXPECT_LT(o["distance_to_input_mean_mm"].get<double>(), 0.03);  // measured 0.018 mm
+  EXPECT_GT(o["min_angle_deg"].get<double>(), 6.5);  // measured 10.2 deg
+  // The automatic crease lies across the flexion (+z) side at the joint centre (y = -1).
+  double area = 0, y = 0;
+  for (Eigen::Index f = 0; f < r.outer.F.rows(); ++f) {
+    if (r.outer.face_labels[f] == 0 || r.outer.face_labels[f] >= 1000) continue;  // not nails
+    const Eigen::Vector3d c = (r.outer.V.row(r.outer.F(f, 0)) + r.outer.V.row(r.outer.F(f, 1)) +
+                               r.outer.V.row(r.outer.F(f, 2))) / 3.0;
+    EXPECT_GT(c.z(), 0.0);
+    area += 1;
+    y += c.y();
+  }
+  ASSERT_GT(area, 20);
+  EXPECT_NEAR(y / area, -1.0, 0.5);
+}
+
+TEST(HandTets, NoTetIsLeftInTheJointGap) {
+  const tet::HandTets& r = finger();
+  EXPECT_GT(r.figures["joint_tets_removed"]["mp"].get<int>(), 0);
+  // Points in the 1 mm gap between the meta head (y = 3) and the prox base (y = 4).
+  // Off the axis the capsules' ends diverge and the facing surfaces (normals within 45 degrees of
+  // opposite) end: there the hull, as in the paper, leaves the rim of the gap.
+  for (double x : {-0.7, 0.0, 0.7})
+    for (double z : {-0.7, 0.0, 0.7}) EXPECT_FALSE(covered(r.mesh, Eigen::Vector3d(x, 3.5, z))) << x << " " << z;
+}
+
+TEST(HandTets, ConstrainedVerticesStayOutOfTheSweptRegion) {
+  const tet::HandTets& r = finger();
+  const auto in = test::finger_inputs();
+  std::map<int, int> per_bone;
+  std::vector<Eigen::Vector3d> meta;
+  for (const auto& c : r.constraints) {
+    ++per_bone[c.bone];
+    if (!c.nail && c.bone == 1) meta.push_back(r.mesh.V.row(c.vertex));
+  }
+  EXPECT_GT(per_bone[0], 10);
+  EXPECT_GT(per_bone[1], 10);
+  EXPECT_GT(per_bone[2], 10);
+  // Brute force, every degree of the range: no attached meta vertex comes within 2.5 mm of prox.
+  Eigen::MatrixXd P(meta.size(), 3);
+  for (std::size_t i = 0; i < meta.size(); ++i) P.row(i) = meta[i];
+  double closest = 1e9;
+  for (int q = -10; q <= 90; ++q) {
+    const rig::Rigid M = in.rig.joints[1].motion(Eigen::VectorXd::Constant(1, q)).inverse();
+    Eigen::MatrixXd Q = (P * M.linear().transpose()).rowwise() + M.translation().transpose();
+    Eigen::VectorXd D;
+    mesh::point_mesh_distances(in.bones[2].V, in.bones[2].F, Q, D);
+    closest = std::min(closest, D.minCoeff());
+  }
+  EXPECT_GE(closest, 2.5 - 1e-6);
+  // And the head does slide: part of it is free.
+  EXPECT_GT(r.figures["sweep"]["mp"]["parent_faces_in_region"].get<int>(), 10);
+}
+
+TEST(HandTets, MaterialsFollowTheRegions) {
+  const tet::HandTets& r = finger();
+  const auto& n = r.figures["tets_per_material"];
+  EXPECT_GT(n.value("default", 0), 100);
+  EXPECT_GT(n.value("dorsal", 0), 100);
+  EXPECT_GT(n.value("crease", 0), 10);
+  const Field& E = r.mesh.cell_data.at("E_Pa");
+  for (Eigen::Index t = 0; t < E.values.rows(); ++t) {
+    const double e = E.values(t, 0);
+    EXPECT_TRUE(e == 12000 || e == 6000 || e == 2000) << e;
+  }
+}
+
+TEST(HandTets, WritesEveryOutputAndReadsBack) {
+  const tet::HandTets& r = finger();
+  test::TempDir dir;
+  const auto in = test::finger_inputs();
+  tet::write_hand_tets(dir / "tet", r, in.skeleton, {"veg", "msh"});
+  for (const char* f : {"hand.vtu", "hand.node", "hand.ele", "hand.veg", "hand.msh", "outer.obj", "inner.obj",
+                        "creases.ply", "constraints.json", "summary.json"})
+    EXPECT_TRUE(std::filesystem::exists(dir / ("tet/" + std::string(f)))) << f;
+  const TetMesh back = io::read_tet_mesh(dir / "tet/hand.vtu");
+  EXPECT_EQ(back.T.rows(), r.mesh.T.rows());
+  EXPECT_EQ(back.cell_data.count("material"), 1u);
+  EXPECT_EQ(back.point_data.count("constrained"), 1u);
+}
+
+TEST(HandTets, BoneOutsideTheSkinIsBadInput) {
+  auto in = test::finger_inputs(1.5);
+  in.bones[2].V.col(1).array() += 30;  // the tip pokes out of the skin
+  EXPECT_THROW(tet::build_hand_tets(in, tet::HandTetOptions()), Error);
+}
+
+// Writes the finger's inputs for running htet by hand: --gtest_also_run_disabled_tests.
+TEST(HandTets, DISABLED_DumpFingerInputs) {
+  const auto in = test::finger_inputs();
+  const std::string dir = "/tmp/finger";
+  std::filesystem::create_directories(dir + "/bones");
+  io::write_mesh(dir + "/skin.obj", in.skin.V, in.skin.F);
+  for (std::size_t b = 0; b < in.bones.size(); ++b)
+    io::write_mesh(dir + "/bones/" + in.skeleton.bones[b].name + ".obj", in.bones[b].V, in.bones[b].F);
+  rig::save_rig(dir + "/rig.json", in.rig);
+  rig::save_skeleton(dir + "/skeleton.json", in.skeleton);
+}
