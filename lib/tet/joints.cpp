@@ -154,36 +154,50 @@ std::vector<char> swept_articular_vertices(const TriMesh& inner, const std::vect
     Timer timer;
     const int r = rig.joint_index(j.name);
     if (r < 0 || bones[j.child].F.rows() == 0) continue;
+    // The child's coarse (inner-surface) triangles, as the paper sweeps B_coarse.
+    const BoneFaces child_faces(inner, j.child);
+    if (!child_faces.query) continue;
     const rig::RigJoint& rj = rig.joints[r];
     int row = 1;
     const std::vector<Eigen::VectorXd> q = sweep_samples(rj, o.sweep_step_deg, row);
     std::vector<rig::Rigid> inv(q.size());
     for (std::size_t s = 0; s < q.size(); ++s) inv[s] = rj.motion(q[s]).inverse();
-    const mesh::MeshQuery child(bones[j.child].V, bones[j.child].F, S.bones[j.child].name);
+    const mesh::MeshQuery& child = *child_faces.query;
     std::vector<int> faces;
     for (Eigen::Index f = 0; f < inner.F.rows(); ++f)
       if (inner.face_labels[f] == j.parent) faces.push_back(static_cast<int>(f));
     const Eigen::Vector3d centre = rj.dofs > 0 ? rj.center : Eigen::Vector3d(bones[j.child].V.colwise().mean());
     std::vector<char> hit(faces.size(), 0);
     std::vector<long> queries(faces.size(), 0);
-    tbb::parallel_for(std::size_t(0), faces.size(), [&](std::size_t i) {
-      const int f = faces[i];
+    tbb::parallel_for(std::size_t(0), faces.size(), [&](std::size_t fi) {
+      const int f = faces[fi];
       Eigen::Vector3d pts[4] = {face_centroid(inner, f), inner.V.row(inner.F(f, 0)), inner.V.row(inner.F(f, 1)),
                                 inner.V.row(inner.F(f, 2))};
       for (const Eigen::Vector3d& p : pts) {
-        // A step moves the child by at most |p - c| per radian (plus the residuals' drift),
-        // so a sample at distance d rules out the next (d - reach) / move samples of its row.
+        // A step in either DOF moves the child by at most |p - c| per radian (plus the
+        // residuals' drift), so a distance d bounds the samples around it: (d - reach) / move
+        // steps along the row are ruled out, and the next row inherits d - move per step.
         const double move = step_rad * ((p - centre).norm() + 5.0) + 0.05;
-        for (std::size_t s = 0; s < q.size();) {
-          const double d = child.distance(inv[s] * p);
-          ++queries[i];
-          if (d < o.articular_mm) {
-            hit[i] = 1;
-            return;
+        std::vector<double> bound(row, -1.0);
+        for (std::size_t first = 0; first < q.size(); first += row) {
+          std::vector<double> next(row, -1.0);
+          for (int i = 0; i < row;) {
+            if (bound[i] >= o.articular_mm) {
+              next[i] = std::max(next[i], bound[i] - move);
+              ++i;
+              continue;
+            }
+            const double d = child.distance(inv[first + i] * p);
+            ++queries[fi];
+            if (d < o.articular_mm) {
+              hit[fi] = 1;
+              return;
+            }
+            const int skip = static_cast<int>((d - o.articular_mm) / move);
+            for (int m = 0; m <= skip && i + m < row; ++m) next[i + m] = std::max(next[i + m], d - (m + 1) * move);
+            i += skip + 1;
           }
-          const std::size_t skip = 1 + static_cast<std::size_t>((d - o.articular_mm) / move);
-          const std::size_t row_end = (s / row + 1) * row;
-          s = std::min(s + skip, row_end);
+          bound.swap(next);
         }
       }
     });

@@ -121,8 +121,9 @@ std::vector<char> joint_tets(const TetMesh& mesh, const TriMesh& inner, int inne
                              std::map<std::string, int>* per_joint);
 
 /// The swept articular region U: per inner-surface vertex, true when a parent triangle it
-/// belongs to comes within articular_mm of the child bone anywhere in the joint's range of
-/// motion (sweep_step_deg steps; a grid for 2 DOFs).
+/// belongs to (a corner or its centroid) comes within articular_mm of the child's inner-
+/// surface triangles anywhere in the joint's range of motion (sweep_step_deg steps; a grid
+/// for 2 DOFs).
 std::vector<char> swept_articular_vertices(const TriMesh& inner, const std::vector<TriMesh>& bones,
                                            const rig::Skeleton& skeleton, const rig::Rig& rig,
                                            const HandTetOptions& options, nlohmann::json* figures);
