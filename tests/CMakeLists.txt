@@ -73,8 +73,10 @@ add_test(NAME fixture.phantom_bones
           fixture ${HAND_DATA_DIR} $<TARGET_FILE:hphantom> ${HAND_FIXTURE_BONES_SUBJECT})
 set_tests_properties(fixture.phantom_bones PROPERTIES FIXTURES_SETUP "phantom;phantom_bones" TIMEOUT 1200
   ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share")
+set_tests_properties(cli.htet PROPERTIES FIXTURES_REQUIRED phantom ENVIRONMENT
+  "HAND_SHARE=${PROJECT_SOURCE_DIR}/share;HAND_FIXTURE_SUBJECT=${HAND_FIXTURE_SUBJECT};HAND_FIXTURE_BONES_SUBJECT=${HAND_FIXTURE_BONES_SUBJECT}")
 # Command-line tests that read the phantom fixture subject.
-set_tests_properties(cli.hrig_motion cli.hreg_subject cli.htet PROPERTIES FIXTURES_REQUIRED phantom
+set_tests_properties(cli.hrig_motion cli.hreg_subject PROPERTIES FIXTURES_REQUIRED phantom
   ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share;HAND_FIXTURE_SUBJECT=${HAND_FIXTURE_SUBJECT}")
 file(GLOB phantom_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/phantom/*.cpp)
 add_executable(hand_phantom_tests ${phantom_srcs})

@@ -73,12 +73,27 @@ void check_inputs(const HandTetInputs& in, const mesh::MeshQuery& skin) {
       throw Error(in.rig_path, "no joint '" + j.name + "' (the skeleton's joint of '" + S.bones[j.child].name + "')");
 }
 
-// The skin's crease labels: the input's, or computed from the rig.
+// The skin's crease labels: the input's, or computed from the rig. With input labels the
+// automatic ones are computed too and their agreement reported (area shares).
 Eigen::VectorXi crease_input(const HandTetInputs& in, const HandTetOptions& o, json& fig) {
-  const bool labelled = in.skin.face_labels.size() == in.skin.F.rows() && in.skin.face_labels.maxCoeff() > 0;
+  const TriMesh& skin = in.skin;
+  const bool labelled = skin.face_labels.size() == skin.F.rows() && skin.face_labels.maxCoeff() > 0;
   fig["creases_from"] = labelled && !o.auto_creases ? "input labels" : "rig";
-  if (labelled && !o.auto_creases) return in.skin.face_labels;
-  return auto_creases(in.skin, in.bones, in.skeleton, in.rig, o.crease_band_mm);
+  const Eigen::VectorXi automatic = auto_creases(skin, in.bones, in.skeleton, in.rig, o.crease_band_mm);
+  if (!labelled) return automatic;
+  double both = 0, given = 0, found = 0;
+  for (Eigen::Index f = 0; f < skin.F.rows(); ++f) {
+    const bool g = skin.face_labels[f] == kInputCrease || skin.face_labels[f] == kInputPalm, a = automatic[f] > 0;
+    const double area = face_area(skin, f);
+    given += g ? area : 0;
+    found += a ? area : 0;
+    both += g && a ? area : 0;
+  }
+  fig["auto_creases_vs_input"] = {{"input_area_mm2", given},
+                                  {"auto_area_mm2", found},
+                                  {"input_share_found", given > 0 ? both / given : 0},
+                                  {"auto_share_in_input", found > 0 ? both / found : 0}};
+  return o.auto_creases ? automatic : skin.face_labels;
 }
 
 // Remeshed bones, welded where they overlap; face labels = bone index.
@@ -89,15 +104,26 @@ TriMesh inner_surface(const HandTetInputs& in, const HandTetOptions& o, json& fi
     if (in.bones[b].F.rows() > 0) bone.push_back(static_cast<int>(b));
   std::vector<TriMesh> parts(bone.size());
   std::vector<std::string> names(bone.size());
-  mesh::RemeshOptions ro;
-  ro.coarse_mm = o.bone_mm;
-  ro.grading = 0;
+  // Each bone at bone_mm, or at a quarter of its thinnest extent for small bones; a bone
+  // whose remeshed surface still crosses itself keeps its input mesh.
+  std::vector<char> kept(bone.size(), 0);
   tbb::parallel_for(std::size_t(0), bone.size(), [&](std::size_t i) {
     TriMesh m = in.bones[bone[i]];
     m.face_labels.resize(0);
+    mesh::RemeshOptions ro;
+    ro.grading = 0;
+    const Eigen::Vector3d extent = m.V.colwise().maxCoeff() - m.V.colwise().minCoeff();
+    ro.coarse_mm = std::min(o.bone_mm, extent.minCoeff() / 4);
     parts[i] = mesh::remesh_regions(m, ro);
+    if (!mesh::self_intersecting_pairs(parts[i].V, parts[i].F, 1).empty()) {
+      parts[i] = m;
+      kept[i] = 1;
+    }
     names[i] = in.bones_dir + "/" + S.bones[bone[i]].name + ".obj (remeshed)";
   });
+  json kept_input = json::array();
+  for (std::size_t i = 0; i < bone.size(); ++i)
+    if (kept[i]) kept_input.push_back(S.bones[bone[i]].name);
   Eigen::VectorXi part;
   mesh::UnionSummary us;
   TriMesh inner = mesh::mesh_union(parts, names, part, &us);
@@ -107,6 +133,7 @@ TriMesh inner_surface(const HandTetInputs& in, const HandTetOptions& o, json& fi
   for (const auto& [a, b] : us.overlapping) pairs.push_back({S.bones[bone[a]].name, S.bones[bone[b]].name});
   fig["inner"] = {{"faces", inner.F.rows()},     {"vertices", inner.V.rows()},
                   {"overlapping_bones", pairs},  {"welded_groups", us.merged_groups},
+                  {"kept_input_mesh", kept_input},
                   {"min_angle_deg", mesh::min_triangle_angle(inner.V, inner.F)}};
   return inner;
 }

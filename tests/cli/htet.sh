@@ -20,7 +20,32 @@ print(f"{f['tets']} tets, min dihedral {q['min_dihedral_deg']:.2f}, max radius-e
 assert q["inverted"] == 0 and q["degenerate"] == 0
 assert f["tetgen"]["boundary_is_input"] is True
 assert not f["constraints"]["bones_without"], f["constraints"]["bones_without"]
+a = f["auto_creases_vs_input"]
+print(f"automatic creases: {a['input_share_found']:.3f} of the phantom's crease area found, "
+      f"{a['auto_share_in_input']:.3f} of theirs inside it")
+# measured on the fixture: 0.590 found, 0.712 inside (the thenar crease is not drawn by the rule)
+assert a["input_share_found"] >= 0.40 and a["auto_share_in_input"] >= 0.48
 PY
+
+# Real bone shapes (MyoHand, overlapping third metacarpal and capitate), when the data is there.
+M="${HAND_FIXTURE_BONES_SUBJECT:-}"
+if [ -n "$M" ] && [ -f "$M/skin/neutral.ply" ]; then
+  expect 0 "tets" -- "$BIN/htet" --skin "$M/skin/neutral.ply" --bones "$M/truth/bones/p00/full" \
+    --rig "$M/truth/rig.json" --skeleton "$M/skeleton.json" --out myo --summary myo.json
+  CHECKS=$((CHECKS + 1))
+  python3 - myo.json <<'PY' || fail "htet on the MyoHand bones: figures out of bounds"
+import json, sys
+f = json.load(open(sys.argv[1]))["figures"]
+q = f["quality"]
+print(f"MyoHand: {f['tets']} tets, min dihedral {q['min_dihedral_deg']:.2f}, welded {f['inner']['overlapping_bones']}, "
+      f"kept input meshes {f['inner']['kept_input_mesh']}")
+assert q["inverted"] == 0 and q["degenerate"] == 0 and f["tetgen"]["boundary_is_input"] is True
+assert ["capitate", "mc3"] in f["inner"]["overlapping_bones"]
+assert not f["constraints"]["bones_without"], f["constraints"]["bones_without"]
+PY
+else
+  echo "skipped: no MyoHand fixture subject"
+fi
 
 # Bad input.
 python3 - "$S/skin/neutral.obj" <<'PY'
@@ -52,7 +77,7 @@ echo -n "" > empty.json
 echo '{"crease": {"E_Pa": -5}}' > badE.json
 echo '{"crease": {"nu": 0.5}}' > badnu.json
 
-expect 2 "missing" -- "$BIN/htet" --skin nosuch.ply --bones "$B" --rig "$R" --skeleton "$K" --out t1
+expect 2 "nosuch.ply: no such file" -- "$BIN/htet" --skin nosuch.ply --bones "$B" --rig "$R" --skeleton "$K" --out t1
 absent t1
 expect 2 "open.obj: not closed" -- "$BIN/htet" --skin open.obj --bones "$B" --rig "$R" --skeleton "$K" --out t2
 absent t2
