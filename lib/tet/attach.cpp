@@ -172,12 +172,20 @@ void assign_materials(HandTets& r, const HandTetInputs& in, const HandTetOptions
 
 void summarise(HandTets& r, const rig::Skeleton& S) {
   const TetStats st = tet_stats(r.mesh.V, r.mesh.T);
+  int below5 = 0, below10 = 0;
+  for (Eigen::Index t = 0; t < r.mesh.T.rows(); ++t) {
+    const double d = min_dihedral_angle(r.mesh.V.row(r.mesh.T(t, 0)), r.mesh.V.row(r.mesh.T(t, 1)),
+                                        r.mesh.V.row(r.mesh.T(t, 2)), r.mesh.V.row(r.mesh.T(t, 3)));
+    below5 += d < 5;
+    below10 += d < 10;
+  }
   r.figures["tets"] = st.tets;
   r.figures["vertices"] = st.vertices;
   r.figures["quality"] = {{"min_dihedral_deg", st.min_dihedral_deg}, {"max_radius_edge", st.max_radius_edge},
                           {"min_radius_ratio", st.min_radius_ratio}, {"mean_radius_ratio", st.mean_radius_ratio},
                           {"inverted", st.inverted},                 {"degenerate", st.degenerate},
-                          {"volume_mm3", st.volume}};
+                          {"volume_mm3", st.volume},                 {"tets_below_5deg", below5},
+                          {"tets_below_10deg", below10}};
   json per_bone = json::object(), nails = json::object();
   for (const Constraint& c : r.constraints) {
     json& j = c.nail ? nails : per_bone;
