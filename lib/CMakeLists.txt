@@ -24,6 +24,7 @@ function(hand_module name)
 endfunction()
 
 hand_module(core DEPS nlohmann_json::nlohmann_json TBB::tbb)
+hand_module(subject)
 hand_module(cli DEPS nlohmann_json::nlohmann_json CLI11::CLI11)
 hand_module(io DEPS nlohmann_json::nlohmann_json hand_nifti ZLIB::ZLIB OpenMeshCore
   PkgConfig::OIIO VTK::CommonCore VTK::CommonDataModel VTK::IOImage VTK::IOXML VTK::IOLegacy)
@@ -32,4 +33,4 @@ hand_module(mesh DEPS CGAL::CGAL TBB::tbb)
 hand_module(seg DEPS TBB::tbb nlohmann_json::nlohmann_json hand_cholmod)
 hand_module(tet DEPS hand_tetgen)
 hand_module(phantom DEPS TBB::tbb nlohmann_json::nlohmann_json)
-hand_module(reg DEPS PkgConfig::FLANN TBB::tbb)
+hand_module(reg DEPS PkgConfig::FLANN TBB::tbb nlohmann_json::nlohmann_json)

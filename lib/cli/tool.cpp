@@ -82,10 +82,4 @@ int Tool::run(int argc, char** argv, const std::function<int()>& body) {
   return code;
 }
 
-std::string fixed(double x, int digits) {
-  char b[64];
-  std::snprintf(b, sizeof b, "%.*f", digits, x);
-  return b;
-}
-
 }  // namespace hand::cli

@@ -46,6 +46,74 @@ void StagedFile::commit() {
   committed_ = true;
 }
 
+StagedFolder::StagedFolder(const std::string& folder, Mode mode) : mode_(mode) {
+  fs::path p = fs::absolute(folder).lexically_normal();
+  if (p.filename().empty()) p = p.parent_path();
+  path_ = p.string();
+  // The outermost folder this run creates, removed again on failure.
+  for (fs::path q = p.parent_path(); !q.empty() && !fs::exists(q); q = q.parent_path())
+    created_ = q.string();
+  std::error_code ec;
+  fs::create_directories(p.parent_path(), ec);
+  if (ec) throw Error(p.parent_path().string(), "cannot create the folder: " + ec.message());
+  const std::string stem = ".tmp-" + std::to_string(getpid()) + "-" + p.filename().string();
+  temp_ = (p.parent_path() / stem).string();
+  old_ = (p.parent_path() / (stem + "-old")).string();
+  fs::remove_all(temp_, ec);
+  fs::remove_all(old_, ec);
+  fs::create_directory(temp_, ec);
+  if (ec) throw Error(temp_, "cannot create the staging folder: " + ec.message());
+}
+
+StagedFolder::~StagedFolder() {
+  std::error_code ec;
+  fs::remove_all(temp_, ec);
+  if (committed_) return;
+  for (const auto& f : moved_) fs::remove(f, ec);
+  if (made_final_) fs::remove_all(path_, ec);
+  if (fs::exists(old_, ec)) fs::rename(old_, path_, ec);
+  if (!created_.empty()) fs::remove_all(created_, ec);
+}
+
+std::string StagedFolder::file(const std::string& name) const {
+  const fs::path f = fs::path(temp_) / name;
+  std::error_code ec;
+  fs::create_directories(f.parent_path(), ec);
+  if (ec) throw Error(f.parent_path().string(), "cannot create the folder: " + ec.message());
+  return f.string();
+}
+
+void StagedFolder::move_into_place() {
+  if (placed_) return;
+  std::error_code ec;
+  if (fs::exists(path_) && !fs::is_directory(path_)) throw Error(path_, "exists and is not a folder");
+  if (fs::exists(path_) && mode_ == Mode::Replace) {
+    fs::remove_all(old_, ec);
+    fs::rename(path_, old_, ec);
+    if (ec) throw Error(path_, "cannot move the old folder aside: " + ec.message());
+  }
+  if (!fs::exists(path_)) {
+    fs::rename(temp_, path_, ec);
+    if (ec) throw Error(path_, "cannot move the finished folder into place: " + ec.message());
+    made_final_ = placed_ = true;
+    return;
+  }
+  for (const auto& e : fs::directory_iterator(temp_)) {
+    const fs::path to = fs::path(path_) / e.path().filename();
+    fs::rename(e.path(), to, ec);
+    if (ec) throw Error(to.string(), "cannot move the file into place: " + ec.message());
+    moved_.push_back(to.string());
+  }
+  placed_ = true;
+}
+
+void StagedFolder::commit() {
+  move_into_place();
+  committed_ = true;
+  std::error_code ec;
+  fs::remove_all(old_, ec);
+}
+
 std::string extension(const std::string& path) {
   std::string name = fs::path(path).filename().string();
   std::transform(name.begin(), name.end(), name.begin(),

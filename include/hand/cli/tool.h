@@ -7,10 +7,12 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "hand/core/format.h"
+
 namespace hand::cli {
 
-/// x with `digits` digits after the point ("%.*f"), for result lines and tables.
-std::string fixed(double x, int digits);
+/// x with `digits` digits after the point (hand::fixed), for result lines and tables.
+using ::hand::fixed;
 
 /// Figures and timings of one run, written by --summary FILE.json as
 /// {"tool", "version", "command", "status", "exit_code", "seconds", "timings": {...},

@@ -1,5 +1,6 @@
 #pragma once
 #include <string>
+#include <vector>
 
 namespace hand::io {
 
@@ -26,6 +27,46 @@ class StagedFile {
   std::string path_;
   std::string temp_;
   bool committed_ = false;
+};
+
+/// An output folder written under a hidden temporary name beside it (PARENT/.tmp-PID-NAME)
+/// and put in place at the end, so that a failed run leaves neither a half-written folder
+/// nor new empty parent folders. Mode::Replace swaps the new folder in for an old one (a
+/// folder the stage owns: reg/, tet/); Mode::Merge moves the files in one by one, and other
+/// files of an existing folder stay (a folder the user names: --out DIR).
+///
+///   io::StagedFolder out(subject::reg_dir(dir));
+///   io::write_mesh(out.file("p01/mc1.obj"), V, F);
+///   out.commit();
+///
+/// Several folders that must land together: move_into_place() each, then commit() each;
+/// the destructor of a folder not committed undoes its move (and removes the temporary).
+class StagedFolder {
+ public:
+  enum class Mode { Replace, Merge };
+  /// Creates the parent folders and the empty temporary; throws hand::Error naming them.
+  explicit StagedFolder(const std::string& folder, Mode mode = Mode::Replace);
+  ~StagedFolder();
+  StagedFolder(const StagedFolder&) = delete;
+  StagedFolder& operator=(const StagedFolder&) = delete;
+
+  /// Where to write now: the temporary folder.
+  const std::string& temp() const { return temp_; }
+  /// temp()/name, its parent folders created (name may hold a '/').
+  std::string file(const std::string& name) const;
+  /// The final folder.
+  const std::string& path() const { return path_; }
+  /// The staged files into the final folder (Replace: the old folder set aside); throws
+  /// hand::Error naming the folder or file that could not be moved.
+  void move_into_place();
+  /// move_into_place() unless done; then the move stays and a replaced folder is removed.
+  void commit();
+
+ private:
+  std::string path_, temp_, old_, created_;
+  Mode mode_;
+  std::vector<std::string> moved_;
+  bool placed_ = false, made_final_ = false, committed_ = false;
 };
 
 /// Lower-case extension including compound ones: "a/b.NII.GZ" -> ".nii.gz", "x.obj" -> ".obj".
