@@ -8,11 +8,11 @@
 #include "hand/io/json.h"
 #include "hand/io/output.h"
 #include "hand/io/volume_io.h"
-#include "hand/mesh/voxelize.h"
 #include "hand/rig/skeleton.h"
 #include "hand/seg/cortical.h"
 #include "hand/seg/label_files.h"
 #include "hand/seg/segment.h"
+#include "hand/subject/subject.h"
 
 namespace fs = std::filesystem;
 using namespace hand;
@@ -64,15 +64,24 @@ int main(int argc, char** argv) {
     o.solver = seg::parse_solver(solver);
     o.keep_probabilities = !prob_dir.empty();
     if (!subject.empty()) {
-      fs::path s(subject);
-      if (mri_path.empty()) mri_path = (s / "mri" / (pose + ".nii.gz")).string();
-      if (seeds_path.empty()) seeds_path = (s / "seeds" / (pose + ".nii.gz")).string();
-      if (out_path.empty()) out_path = (s / "seg" / (pose + "-" + mode + ".nii.gz")).string();
-      if (skeleton_path.empty() && fs::exists(s / "skeleton.json")) skeleton_path = (s / "skeleton.json").string();
+      const fs::path s(subject);
+      if (!fs::is_directory(s)) throw Error(subject, "no such subject folder");
+      if (!subject::is_pose(pose)) throw CLI::ValidationError("--pose", "must be pNN (e.g. p00)");
+      const subject::Mode m = mode == "full" ? subject::Mode::Full : subject::Mode::Cancellous;
+      if (mri_path.empty()) {
+        mri_path = subject::mri(s, pose).string();
+        subject::require(s, mri_path);
+      }
+      if (seeds_path.empty()) {
+        seeds_path = subject::seeds(s, pose).string();
+        subject::require(s, seeds_path);
+      }
+      if (out_path.empty()) out_path = subject::labels(s, pose, m).string();
+      if (skeleton_path.empty() && fs::exists(subject::skeleton(s))) skeleton_path = subject::skeleton(s).string();
       if (incremental && init_path.empty() && fs::exists(out_path)) init_path = out_path;
-      if (truth && compare_path.empty()) compare_path = (s / "truth" / "seg" / (pose + "-" + mode + ".nii.gz")).string();
-      fs::path canc = s / "seg" / (pose + "-cancellous.nii.gz");
-      if (mode == "full" && cancellous_path.empty() && fs::exists(canc)) cancellous_path = canc.string();
+      if (truth && compare_path.empty()) compare_path = subject::truth_labels(s, pose, m).string();
+      const fs::path canc = subject::labels(s, pose, subject::Mode::Cancellous);
+      if (m == subject::Mode::Full && cancellous_path.empty() && fs::exists(canc)) cancellous_path = canc.string();
     }
     if (truth && subject.empty()) throw CLI::ValidationError("--truth", "is for subject mode; use --compare FILE");
     if (mri_path.empty() || seeds_path.empty() || out_path.empty())
@@ -114,14 +123,7 @@ int main(int argc, char** argv) {
       tool.summary().set("cortical_basins", cs.cortical_basins);
       tool.summary().set("cortical_voxels", cs.cortical_voxels);
       tool.summary().time("cortical", cs.seconds);
-      for (auto& b : S.bones) b.voxels = 0;
-      if (S.bones.empty())
-        for (const auto& b : skeleton.bones) S.bones.push_back({b.name, b.label});
-      for (float x : labels.data)
-        if (x > 0) {
-          int b = skeleton.bone_with_label(static_cast<int>(x));
-          if (b >= 0) ++S.bones[b].voxels;
-        }
+      seg::count_bone_voxels(labels, skeleton, S);
     }
 
     std::string accuracy;
@@ -131,12 +133,9 @@ int main(int argc, char** argv) {
       nlohmann::json dice = nlohmann::json::object();
       double worst = 1, sum = 0;
       int n = 0;
-      for (const auto& b : skeleton.bones) {
-        float l = static_cast<float>(b.label);
-        if (std::find(ref.data.begin(), ref.data.end(), l) == ref.data.end()) continue;
-        double d = mesh::dice(labels, l, ref, l);
-        dice[b.name] = d;
-        log::verbose(log::str("  ", b.name, ": Dice ", d));
+      for (const auto& [name, d] : seg::bone_dice(labels, ref, skeleton)) {
+        dice[name] = d;
+        log::verbose(log::str("  ", name, ": Dice ", d));
         worst = std::min(worst, d);
         sum += d;
         ++n;

@@ -11,6 +11,7 @@
 #include "hand/core/error.h"
 #include "hand/core/log.h"
 #include "hand/core/progress.h"
+#include "hand/mesh/voxelize.h"
 
 namespace hand::seg {
 namespace {
@@ -412,6 +413,28 @@ nlohmann::json segmentation_record(const SegmentOptions& o, const SegmentSummary
                      {"seed_hash", std::to_string(b.seed_hash)}});
   }
   return {{"beta", o.beta}, {"margin_mm", o.margin_mm}, {"bones", bones}};
+}
+
+void count_bone_voxels(const Volume& labels, const rig::Skeleton& skeleton, SegmentSummary& S) {
+  for (auto& b : S.bones) b.voxels = 0;
+  if (S.bones.empty())
+    for (const auto& b : skeleton.bones) S.bones.push_back({b.name, b.label});
+  for (float x : labels.data)
+    if (x > 0) {
+      const int b = skeleton.bone_with_label(static_cast<int>(x));
+      if (b >= 0) ++S.bones[b].voxels;
+    }
+}
+
+std::vector<std::pair<std::string, double>> bone_dice(const Volume& labels, const Volume& ref,
+                                                      const rig::Skeleton& skeleton) {
+  std::vector<std::pair<std::string, double>> dice;
+  for (const auto& b : skeleton.bones) {
+    const float l = static_cast<float>(b.label);
+    if (std::find(ref.data.begin(), ref.data.end(), l) == ref.data.end()) continue;
+    dice.emplace_back(b.name, mesh::dice(labels, l, ref, l));
+  }
+  return dice;
 }
 
 }  // namespace hand::seg

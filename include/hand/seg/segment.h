@@ -81,4 +81,14 @@ nlohmann::json segmentation_record(const SegmentOptions& options, const SegmentS
 void check_segmentation_input(const Volume& mri, const Volume& seeds, const std::string& mri_name,
                               const std::string& seeds_name);
 
+/// Sets summary.bones[b].voxels to the voxels of skeleton bone b in `labels` (labels of no
+/// bone are not counted); bones are added, in skeleton order, when summary.bones is empty.
+/// For a label map made another way than segment_bones (the full bone of segment_full).
+void count_bone_voxels(const Volume& labels, const rig::Skeleton& skeleton, SegmentSummary& summary);
+
+/// Dice of each skeleton bone that `reference` holds, between `labels` and `reference` (same
+/// grid), in skeleton order: (bone name, Dice).
+std::vector<std::pair<std::string, double>> bone_dice(const Volume& labels, const Volume& reference,
+                                                      const rig::Skeleton& skeleton);
+
 }  // namespace hand::seg
