@@ -24,6 +24,7 @@
 #include "hand/rig/retarget.h"
 #include "hand/rig/rig.h"
 #include "hand/rig/skeleton.h"
+#include "hand/subject/subject.h"
 
 namespace fs = std::filesystem;
 using nlohmann::json;
@@ -42,19 +43,22 @@ struct Inputs {
   fs::path dir() const { return fs::path(subject); }
   std::string skeleton_path() const {
     if (!skeleton.empty()) return skeleton;
-    if (!subject.empty()) return (dir() / "skeleton.json").string();
+    if (!subject.empty()) return subject::skeleton(dir()).string();
     return "";
   }
+  // --rig, else the subject's rig/rig.json, which must exist.
   std::string rig_path() const {
     if (!rig.empty()) return rig;
-    if (!subject.empty()) return (dir() / "rig" / "rig.json").string();
-    return "";
+    if (subject.empty()) return "";
+    subject::require(dir(), subject::rig(dir()));
+    return subject::rig(dir()).string();
   }
   // Neutral meshes: --meshes, else the subject's reg/p00 (hreg), else bones/p00/full (hsurf).
   std::string mesh_dir() const {
     if (!meshes.empty()) return meshes;
     if (subject.empty()) return "";
-    for (const fs::path& p : {dir() / "reg" / "p00", dir() / "bones" / "p00" / "full"})
+    for (const fs::path& p : {subject::registered_meshes(dir(), subject::kNeutral),
+                              subject::bone_meshes(dir(), subject::kNeutral, subject::Mode::Full)})
       if (fs::is_directory(p)) return p.string();
     return "";
   }
@@ -85,7 +89,7 @@ std::vector<TriMesh> read_meshes(const rig::Skeleton& sk, const std::string& dir
   if (!fs::is_directory(dir)) throw Error(dir, "no such mesh folder");
   int found = 0;
   for (std::size_t b = 0; b < sk.bones.size(); ++b) {
-    const fs::path f = fs::path(dir) / (sk.bones[b].name + ".obj");
+    const fs::path f = subject::bone_mesh(dir, sk.bones[b].name);
     if (!fs::exists(f)) continue;
     m[b] = io::read_mesh(f.string());
     ++found;
@@ -132,10 +136,10 @@ int run_fit(cli::Tool& tool, const Inputs& in, const std::string& out_arg, bool 
   std::string tpath = in.transforms;
   if (tpath.empty()) {
     if (in.subject.empty()) throw CLI::ValidationError("fit", "give --subject DIR, or --transforms FILE and --out DIR");
-    tpath = (in.dir() / "reg" / "transforms.json").string();
-    if (!fs::exists(tpath)) throw Error(tpath, "not found (run hreg --subject " + in.subject + " first)");
+    tpath = subject::transforms(in.dir()).string();
+    subject::require(in.dir(), tpath);
   }
-  fs::path out = out_arg.empty() ? (in.subject.empty() ? fs::path() : in.dir() / "rig") : fs::path(out_arg);
+  fs::path out = out_arg.empty() ? (in.subject.empty() ? fs::path() : subject::rig_dir(in.dir())) : fs::path(out_arg);
   if (out.empty()) throw CLI::ValidationError("fit", "give --out DIR (or --subject DIR)");
 
   Timer tread;
@@ -172,8 +176,8 @@ int run_fit(cli::Tool& tool, const Inputs& in, const std::string& out_arg, bool 
 
   // Against a reference rig (hphantom's truth), when there is one.
   std::string truth = truth_arg;
-  if (truth.empty() && !in.subject.empty() && fs::exists(in.dir() / "truth" / "rig.json"))
-    truth = (in.dir() / "truth" / "rig.json").string();
+  if (truth.empty() && !in.subject.empty() && fs::exists(subject::truth_rig(in.dir())))
+    truth = subject::truth_rig(in.dir()).string();
   std::string truth_line;
   if (!truth.empty()) {
     double wa = 0, wc = 0;
@@ -186,8 +190,8 @@ int run_fit(cli::Tool& tool, const Inputs& in, const std::string& out_arg, bool 
   // linear part), so the rig the same fit finds on the exact transforms is the reference a
   // measured rig can be held to.
   std::string truth_t = truth_transforms;
-  if (truth_t.empty() && !in.subject.empty() && fs::exists(in.dir() / "truth" / "transforms.json"))
-    truth_t = (in.dir() / "truth" / "transforms.json").string();
+  if (truth_t.empty() && !in.subject.empty() && fs::exists(subject::truth_transforms(in.dir())))
+    truth_t = subject::truth_transforms(in.dir()).string();
   if (!truth_t.empty() && truth_t != tpath) {
     rig::FitOptions ro = o;
     ro.leave_one_out = false;
@@ -257,7 +261,7 @@ int run_pose(cli::Tool& tool, const Inputs& in, std::string angles_path, const s
   if (rp.empty()) throw CLI::ValidationError("pose", "give --rig FILE (or --subject DIR)");
   const rig::Rig rig = rig::load_rig(rp);
   if (angles_path.empty() && !row.empty() && !in.subject.empty())
-    angles_path = (in.dir() / "rig" / "angles.csv").string();
+    angles_path = subject::rig_angles(in.dir()).string();
   rig::Angles q;
   std::string what = "neutral";
   if (!angles_path.empty()) {
@@ -297,7 +301,7 @@ int run_pose(cli::Tool& tool, const Inputs& in, std::string angles_path, const s
   // pose's scan (the whole hand moves between scans); else the neutral world frame.
   rig::Rigid root = rig::Rigid::Identity();
   if (!root_from.empty()) {
-    const std::string tpath = in.transforms.empty() ? (in.dir() / "reg" / "transforms.json").string() : in.transforms;
+    const std::string tpath = in.transforms.empty() ? subject::transforms(in.dir()).string() : in.transforms;
     if (in.transforms.empty() && in.subject.empty())
       throw CLI::ValidationError("--root-from", "needs --transforms FILE or --subject DIR");
     const rig::PoseTransforms T = rig::load_transforms(tpath);
@@ -314,7 +318,7 @@ int run_pose(cli::Tool& tool, const Inputs& in, std::string angles_path, const s
     if (meshes[b].F.rows() == 0) continue;
     const Eigen::MatrixXd V =
         (meshes[b].V * T[b].linear().transpose()).rowwise() + T[b].translation().transpose();
-    files.push_back(std::make_unique<io::StagedFile>((fs::path(out_arg) / (sk.bones[b].name + ".obj")).string()));
+    files.push_back(std::make_unique<io::StagedFile>(subject::bone_mesh(out_arg, sk.bones[b].name).string()));
     io::write_mesh(files.back()->temp(), V, meshes[b].F);
     ++written;
   }
@@ -340,7 +344,7 @@ int run_sweep(cli::Tool& tool, const Inputs& in, const std::string& joint, doubl
   a.frames = rig::sweep_joint(rig, joint, step);
   if (out.empty()) {
     if (in.subject.empty()) throw CLI::ValidationError("sweep", "give --out FILE.csv (or --subject DIR)");
-    out = (in.dir() / "anim" / ("sweep-" + joint + ".csv")).string();
+    out = subject::animation(in.dir(), "sweep-" + joint).string();
   }
   rig::write_animation(out, sk, a);
   tool.summary().set("frames", static_cast<int>(a.frames.size()));
@@ -352,7 +356,7 @@ int run_sweep(cli::Tool& tool, const Inputs& in, const std::string& joint, doubl
 std::string anim_path(const Inputs& in, const std::string& out, const std::string& name, const char* cmd) {
   if (!out.empty()) return out;
   if (in.subject.empty()) throw CLI::ValidationError(cmd, "give --out FILE.csv (or --subject DIR)");
-  return (in.dir() / "anim" / (name + ".csv")).string();
+  return subject::animation(in.dir(), name).string();
 }
 
 std::map<std::string, Eigen::MatrixXd> vertices_by_name(const rig::Skeleton& sk, const std::vector<TriMesh>& m) {

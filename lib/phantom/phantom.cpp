@@ -18,6 +18,7 @@
 #include "hand/io/volume_io.h"
 #include "hand/mesh/implicit_mesh.h"
 #include "hand/rig/rig.h"
+#include "hand/subject/subject.h"
 #include "poses.h"
 #include "raster.h"
 #include "scene.h"
@@ -35,11 +36,7 @@ std::vector<std::string> builtin_pose_names() {
   return names;
 }
 
-std::string pose_name(int p) {
-  char buf[8];
-  std::snprintf(buf, sizeof buf, "p%02d", p);
-  return buf;
-}
+std::string pose_name(int p) { return subject::pose_name(p); }
 
 namespace {
 
@@ -133,10 +130,9 @@ json make_phantom(const std::string& dir, const rig::Skeleton& skeleton, const P
       if (!keep) fs::remove_all(p, e);
     }
   } cleanup{stage};
-  auto out = [&](const std::string& rel) { return (stage / rel).string(); };
 
-  rig::save_skeleton(out("skeleton.json"), skeleton);
-  rig::save_rig(out("truth/rig.json"), truth_rig);
+  rig::save_skeleton(subject::skeleton(stage).string(), skeleton);
+  rig::save_rig(subject::truth_rig(stage).string(), truth_rig);
 
   // Truth bone meshes, once per bone in its neutral placement.
   Timer t;
@@ -182,8 +178,8 @@ json make_phantom(const std::string& dir, const rig::Skeleton& skeleton, const P
     }
     angles.rows.push_back(row);
   }
-  io::write_csv(out("truth/angles.csv"), angles);
-  rig::save_transforms(out("truth/transforms.json"), transforms);
+  io::write_csv(subject::truth_angles(stage).string(), angles);
+  rig::save_transforms(subject::truth_transforms(stage).string(), transforms);
 
   // The neutral skin, fine, with crease labels (the optical scan of the paper).
   t.reset();
@@ -191,8 +187,8 @@ json make_phantom(const std::string& dir, const rig::Skeleton& skeleton, const P
     Scene neutral(A, pose_T[0]);
     TriMesh skin = mesh_skin(neutral, o.skin_facet_mm);
     skin.face_labels = crease_labels(A, skin);
-    io::write_mesh(out("skin/neutral.obj"), skin.V, skin.F);
-    io::write_mesh(out("skin/neutral.ply"), skin);
+    io::write_mesh(subject::skin(stage).string(), skin.V, skin.F);
+    io::write_mesh(subject::labelled_skin(stage).string(), skin);
     figures["skin_triangles"] = skin.F.rows();
     int creases = 0;
     for (int i = 0; i < skin.face_labels.size(); ++i) creases += skin.face_labels[i] != 0;
@@ -216,20 +212,20 @@ json make_phantom(const std::string& dir, const rig::Skeleton& skeleton, const P
     PoseImages img = rasterise(scene, grid, labels, ro);
     SeedStats ss;
     Volume seeds = make_seeds(scene, img, labels, ro.seed ^ 0xabcdefull, &ss);
-    io::write_volume(out("mri/" + name + ".nii.gz"), img.mri);
-    io::write_volume(out("seeds/" + name + ".nii.gz"), seeds);
-    io::write_volume(out("truth/seg/" + name + "-cancellous.nii.gz"), img.cancellous);
-    io::write_volume(out("truth/seg/" + name + "-full.nii.gz"), img.full);
-    io::write_volume(out("truth/tissue/" + name + ".nii.gz"), img.tissue);
-    if (o.pictures) io::write_image(out("mri/" + name + ".png"), mid_slices(img.mri, img.full));
+    io::write_volume(subject::mri(stage, name).string(), img.mri);
+    io::write_volume(subject::seeds(stage, name).string(), seeds);
+    io::write_volume(subject::truth_labels(stage, name, subject::Mode::Cancellous).string(), img.cancellous);
+    io::write_volume(subject::truth_labels(stage, name, subject::Mode::Full).string(), img.full);
+    io::write_volume(subject::truth_tissue(stage, name).string(), img.tissue);
+    if (o.pictures) io::write_image(subject::mri_picture(stage, name).string(), mid_slices(img.mri, img.full));
     for (int b = 0; b < nb; ++b) {
-      io::write_mesh(out("truth/bones/" + name + "/full/" + A.bones[b].name + ".obj"),
+      io::write_mesh(subject::bone_mesh(subject::truth_bone_meshes(stage, name, subject::Mode::Full), A.bones[b].name).string(),
                      transformed(full_mesh[b], pose_T[p][b]));
-      io::write_mesh(out("truth/bones/" + name + "/cancellous/" + A.bones[b].name + ".obj"),
+      io::write_mesh(subject::bone_mesh(subject::truth_bone_meshes(stage, name, subject::Mode::Cancellous), A.bones[b].name).string(),
                      transformed(canc_mesh[b], pose_T[p][b]));
     }
     TriMesh skin = mesh_skin(scene, o.truth_skin_facet_mm);
-    io::write_mesh(out("truth/skin/" + name + ".obj"), skin.V, skin.F);
+    io::write_mesh(subject::truth_skin(stage, name).string(), skin.V, skin.F);
     per_pose.push_back({{"pose", name},
                         {"description", poses[p].description},
                         {"dims", {grid.dims.x(), grid.dims.y(), grid.dims.z()}},
@@ -269,7 +265,7 @@ json make_phantom(const std::string& dir, const rig::Skeleton& skeleton, const P
                {"joint_gap_mm", A.joint_gap},
                {"mesh_bones", o.bones_dir.empty() ? json(nullptr) : mesh_bones},
                {"crease_labels", {{"0", "none"}, {"1", "finger-joint crease"}, {"2", "palm line"}}}};
-  io::write_json(out("truth/phantom.json"), info);
+  io::write_json(subject::truth_phantom(stage).string(), info);
 
   // Into place: the old folder goes only now that the new one is complete.
   if (fs::exists(target, ec)) {
