@@ -18,12 +18,14 @@
 #include "hand/io/mesh_io.h"
 #include "hand/io/output.h"
 #include "hand/rig/anim.h"
-#include "hand/io/json.h"
+#include "hand/rig/compare_rigs.h"
 #include "hand/rig/fit.h"
 #include "hand/rig/ik.h"
+#include "hand/rig/ik_targets.h"
 #include "hand/rig/retarget.h"
 #include "hand/rig/rig.h"
 #include "hand/rig/skeleton.h"
+#include "hand/rig/write_fit.h"
 #include "hand/subject/subject.h"
 
 namespace fs = std::filesystem;
@@ -32,10 +34,6 @@ using namespace hand;
 using hand::cli::fixed;
 
 namespace {
-
-double angle_deg(const Eigen::Vector3d& u, const Eigen::Vector3d& v) {
-  return std::atan2(u.cross(v).norm(), u.dot(v)) * 180 / M_PI;
-}
 
 // Where a subcommand's inputs come from: --subject DIR, or explicit files.
 struct Inputs {
@@ -105,30 +103,49 @@ json errors_json(const rig::JointErrors& e) {
           {"poses", e.poses}};
 }
 
-// Axis and centre differences of a fitted rig against a reference (hphantom's truth/rig.json).
-// 1 DOF: the centre's distance from the reference axis line (the centre along the axis is a
-// convention, not a measurement); 2 DOF: the distance between the centres.
-json compare_rigs(const rig::Rig& fit, const rig::Rig& ref, double& worst_axis, double& worst_centre) {
-  json out = json::object();
-  worst_axis = worst_centre = 0;
-  for (const auto& r : ref.joints) {
-    if (r.dofs == 0) continue;
-    const int k = fit.joint_index(r.name);
-    if (k < 0) continue;
-    const rig::RigJoint& f = fit.joints[k];
-    if (f.dofs != r.dofs) continue;
-    double axis = angle_deg(f.axis_a, r.axis_a);
-    if (r.dofs == 2) axis = std::max(axis, angle_deg(f.axis_b, r.axis_b));
-    const Eigen::Vector3d d = f.center - r.center;
-    const double centre = r.dofs == 1 ? (d - d.dot(r.axis_a) * r.axis_a).norm() : d.norm();
-    worst_axis = std::max(worst_axis, axis);
-    worst_centre = std::max(worst_centre, centre);
-    out[r.name] = {{"axis_deg", axis}, {"centre_mm", centre}};
-  }
-  return out;
+// A rig comparison as --summary lists it.
+json difference_json(const std::string& file, const rig::RigDifference& d) {
+  json joints = json::object();
+  for (const auto& j : d.joints) joints[j.joint] = {{"axis_deg", j.axis_deg}, {"centre_mm", j.centre_mm}};
+  return {{"file", file}, {"joints", joints}, {"max_axis_deg", d.max_axis_deg}, {"max_centre_mm", d.max_centre_mm}};
 }
 
 // ---------------------------------------------------------------------------------------
+
+// Against hphantom's truth rig (--truth, else the subject's truth/rig.json) and against the
+// same fit of the exact transforms (--truth-transforms, else truth/transforms.json), when
+// there are such: the figures into the summary; returns the part of the result line.
+std::string compare_with_truth(cli::Tool& tool, const Inputs& in, std::string truth, std::string truth_t,
+                               const std::string& tpath, const rig::Skeleton& sk, const rig::BoneGeometry& g,
+                               const rig::FitOptions& o, bool naive, const rig::Rig& rig) {
+  if (truth.empty() && !in.subject.empty() && fs::exists(subject::truth_rig(in.dir())))
+    truth = subject::truth_rig(in.dir()).string();
+  std::string truth_line;
+  if (!truth.empty()) {
+    const rig::RigDifference d = rig::compare_rigs(rig, rig::load_rig(truth));
+    const std::string wa = fixed(d.max_axis_deg, 3), wc = fixed(d.max_centre_mm, 3);
+    tool.summary().set("truth", difference_json(truth, d));
+    truth_line = "; against " + truth + ": axes within " + wa + "°, centres within " + wc + " mm";
+    log::info("hrig: against " + truth + ": worst axis " + wa + "°, worst centre " + wc + " mm");
+  }
+  // The truth rig's residuals are partly indistinguishable from its axes and centres (their
+  // linear part), so the rig the same fit finds on the exact transforms is the reference a
+  // measured rig can be held to.
+  if (truth_t.empty() && !in.subject.empty() && fs::exists(subject::truth_transforms(in.dir())))
+    truth_t = subject::truth_transforms(in.dir()).string();
+  if (!truth_t.empty() && truth_t != tpath) {
+    rig::FitOptions ro = o;
+    ro.leave_one_out = false;
+    const rig::PoseTransforms TT = rig::load_transforms(truth_t);
+    const rig::Rig ref = naive ? rig::naive_rig(sk, TT, g, ro) : rig::fit_rig(sk, TT, g, ro);
+    const rig::RigDifference d = rig::compare_rigs(rig, ref);
+    const std::string wa = fixed(d.max_axis_deg, 3), wc = fixed(d.max_centre_mm, 3);
+    tool.summary().set("truth_fit", difference_json(truth_t, d));
+    truth_line += "; against the same fit of " + truth_t + ": axes within " + wa + "°, centres within " + wc + " mm";
+    log::info("hrig: against the rig fitted to " + truth_t + ": worst axis " + wa + "°, worst centre " + wc + " mm");
+  }
+  return truth_line;
+}
 
 int run_fit(cli::Tool& tool, const Inputs& in, const std::string& out_arg, bool naive,
             const std::string& truth_arg, const std::string& truth_transforms, rig::FitOptions o) {
@@ -174,57 +191,10 @@ int run_fit(cli::Tool& tool, const Inputs& in, const std::string& out_arg, bool 
   if (!naive && o.leave_one_out) tool.summary().set("leave_one_out_average", errors_json(s.loo_average));
   tool.summary().set("poses", static_cast<int>(T.poses.size()));
 
-  // Against a reference rig (hphantom's truth), when there is one.
-  std::string truth = truth_arg;
-  if (truth.empty() && !in.subject.empty() && fs::exists(subject::truth_rig(in.dir())))
-    truth = subject::truth_rig(in.dir()).string();
-  std::string truth_line;
-  if (!truth.empty()) {
-    double wa = 0, wc = 0;
-    tool.summary().set("truth", {{"file", truth}, {"joints", compare_rigs(rig, rig::load_rig(truth), wa, wc)},
-                                 {"max_axis_deg", wa}, {"max_centre_mm", wc}});
-    truth_line = "; against " + truth + ": axes within " + fixed(wa, 3) + "°, centres within " + fixed(wc, 3) + " mm";
-    log::info("hrig: against " + truth + ": worst axis " + fixed(wa, 3) + "°, worst centre " + fixed(wc, 3) + " mm");
-  }
-  // The truth rig's residuals are partly indistinguishable from its axes and centres (their
-  // linear part), so the rig the same fit finds on the exact transforms is the reference a
-  // measured rig can be held to.
-  std::string truth_t = truth_transforms;
-  if (truth_t.empty() && !in.subject.empty() && fs::exists(subject::truth_transforms(in.dir())))
-    truth_t = subject::truth_transforms(in.dir()).string();
-  if (!truth_t.empty() && truth_t != tpath) {
-    rig::FitOptions ro = o;
-    ro.leave_one_out = false;
-    const rig::PoseTransforms TT = rig::load_transforms(truth_t);
-    const rig::Rig ref = naive ? rig::naive_rig(sk, TT, g, ro) : rig::fit_rig(sk, TT, g, ro);
-    double wa = 0, wc = 0;
-    tool.summary().set("truth_fit", {{"file", truth_t}, {"joints", compare_rigs(rig, ref, wa, wc)},
-                                     {"max_axis_deg", wa}, {"max_centre_mm", wc}});
-    truth_line += "; against the same fit of " + truth_t + ": axes within " + fixed(wa, 3) + "°, centres within " +
-                  fixed(wc, 3) + " mm";
-    log::info("hrig: against the rig fitted to " + truth_t + ": worst axis " + fixed(wa, 3) + "°, worst centre " +
-              fixed(wc, 3) + " mm");
-  }
+  const std::string truth_line = compare_with_truth(tool, in, truth_arg, truth_transforms, tpath, sk, g, o, naive, rig);
 
-  // Outputs, staged and committed together.
   Timer tw;
-  const std::string prefix = naive ? "naive-" : "";
-  std::vector<std::unique_ptr<io::StagedFile>> files;
-  auto stage = [&](const std::string& name) -> const std::string& {
-    files.push_back(std::make_unique<io::StagedFile>((out / name).string()));
-    return files.back()->temp();
-  };
-  rig::save_rig(stage(naive ? "naive.json" : "rig.json"), rig);
-  io::write_bytes(stage(prefix + "report.csv"), rig::report_csv(s), (out / (prefix + "report.csv")).string());
-  if (!naive && o.leave_one_out)
-    io::write_bytes(stage("loo.csv"), rig::report_csv(s, true), (out / "loo.csv").string());
-  rig::Animation angles;
-  for (const auto& [pose, q] : s.angles) {
-    angles.labels.push_back(pose);
-    angles.frames.push_back(q);
-  }
-  rig::write_animation(stage(prefix + "angles.csv"), sk, angles);
-  for (auto& f : files) f->commit();
+  rig::write_fit(out.string(), sk, rig, s, naive, !naive && o.leave_one_out);
   tool.summary().time("write", tw.seconds());
   tool.summary().set("output", out.string());
   tool.set_result_line("hrig fit: " + std::string(naive ? "naive" : "full") + " rig of " +
@@ -372,55 +342,6 @@ struct IkArgs {
   double fps = 25, duration = 10, pulp = 3;
 };
 
-// --targets FILE.json: {"fps": F, "frames": [{"time": s, "targets": [{"finger": "dist2",
-// "position": [x, y, z], "normal": [x, y, z]}]}]}: per frame the pad point of each named
-// distal bone goes to `position` (world mm) and, when given, its pad normal to `normal`.
-std::vector<std::pair<double, std::vector<rig::IkTarget>>> read_targets(
-    const std::string& path, const std::vector<rig::FingertipPad>& pads) {
-  const json j = io::read_json(path);
-  if (!j.is_object() || !j.contains("frames") || !j["frames"].is_array() || j["frames"].empty())
-    throw Error(path, "needs a non-empty \"frames\" array");
-  auto vec3 = [&](const json& v, const std::string& where) {
-    if (!v.is_array() || v.size() != 3) throw Error(path, where + ": needs 3 numbers");
-    Eigen::Vector3d x;
-    for (int k = 0; k < 3; ++k) {
-      if (!v[k].is_number() || !std::isfinite(v[k].get<double>())) throw Error(path, where + ": needs 3 finite numbers");
-      x[k] = v[k].get<double>();
-    }
-    return x;
-  };
-  std::vector<std::pair<double, std::vector<rig::IkTarget>>> frames;
-  for (std::size_t f = 0; f < j["frames"].size(); ++f) {
-    const json& fr = j["frames"][f];
-    const std::string where = "frame " + std::to_string(f);
-    if (!fr.is_object() || !fr.contains("targets") || !fr["targets"].is_array())
-      throw Error(path, where + ": needs a \"targets\" array");
-    double t = static_cast<double>(f);
-    if (fr.contains("time")) {
-      if (!fr["time"].is_number()) throw Error(path, where + ": time must be a number");
-      t = fr["time"].get<double>();
-    }
-    std::vector<rig::IkTarget> targets;
-    for (std::size_t k = 0; k < fr["targets"].size(); ++k) {
-      const json& tj = fr["targets"][k];
-      const std::string w = where + ", target " + std::to_string(k);
-      if (!tj.is_object() || !tj.contains("finger") || !tj["finger"].is_string() || !tj.contains("position"))
-        throw Error(path, w + ": needs \"finger\" and \"position\"");
-      const std::string finger = tj["finger"].get<std::string>();
-      const auto pad = std::find_if(pads.begin(), pads.end(), [&](const rig::FingertipPad& p) { return p.bone == finger; });
-      if (pad == pads.end()) throw Error(path, w + ": '" + finger + "' is not a distal bone with a fingertip pad");
-      targets.push_back(rig::point_target(finger, pad->point, vec3(tj["position"], w + ", position")));
-      if (tj.contains("normal")) {
-        const Eigen::Vector3d n = vec3(tj["normal"], w + ", normal");
-        if (n.norm() < 1e-9) throw Error(path, w + ": the normal is zero");
-        targets.push_back(rig::direction_target(finger, pad->normal, n.normalized()));
-      }
-    }
-    frames.emplace_back(t, targets);
-  }
-  return frames;
-}
-
 int run_ik(cli::Tool& tool, const Inputs& in, const IkArgs& a) {
   if (a.opposition == !a.targets.empty())
     throw CLI::ValidationError("ik", "give exactly one of --opposition and --targets FILE.json");
@@ -456,7 +377,7 @@ int run_ik(cli::Tool& tool, const Inputs& in, const IkArgs& a) {
                          fixed(a.fps, 0) + " FPS, " + std::to_string(reached) + " of " +
                          std::to_string(s.keyframes.size()) + " contacts reached in " + fixed(t.seconds(), 2) + " s");
   } else {
-    const auto frames = read_targets(a.targets, pads);
+    const auto frames = rig::read_ik_targets(a.targets, pads);
     rig::Angles q;
     double worst_mm = 0, worst_deg = 0;
     int reached = 0;
