@@ -62,6 +62,36 @@ void report(cli::Tool& tool, const std::string& dir, const reg::SubjectRegisterS
       (s.skipped ? ", " + std::to_string(s.skipped) + " missing" : "") + "; wrote " + out);
 }
 
+// Explicit mode: one mesh onto another.
+int run_pair(cli::Tool& tool, const std::string& source, const std::string& target,
+             const std::string& out_mesh, const reg::RegisterOptions& o, double max_rms,
+             bool allow_failures) {
+  const TriMesh a = io::read_mesh(source), b = io::read_mesh(target);
+  reg::RegisterSummary s;
+  const Eigen::Isometry3d T =
+      reg::register_rigid(a.V, reg::IcpTarget(b.V, b.F), Eigen::Isometry3d::Identity(), o, &s);
+  Eigen::Quaterniond q(T.linear());
+  if (q.w() < 0) q.coeffs() *= -1;
+  const bool failed = reg::registration_failed(s, max_rms);
+  json j = reg::registration_figures(s, failed);
+  j["rotation"] = {q.w(), q.x(), q.y(), q.z()};
+  j["translation"] = {T.translation().x(), T.translation().y(), T.translation().z()};
+  std::printf("%s\n", j.dump(2).c_str());
+  tool.summary().set("registration", j);
+  if (failed) {
+    const std::string m = source + " -> " + target + ": " +
+                          (s.icp.message.empty() ? "" : s.icp.message + "; ") + "RMS " +
+                          fixed(s.icp.rms_mm, 3) + " mm (max " + fixed(max_rms, 3) + ")";
+    if (!allow_failures) throw QualityError(m);
+    log::warn(m);
+  }
+  if (!out_mesh.empty()) io::write_mesh(out_mesh, moved(T, a.V), a.F);
+  tool.set_result_line("hreg: RMS " + fixed(s.icp.rms_mm, 4) + " mm, inliers " +
+                       fixed(100 * s.icp.inlier_fraction, 1) + "%, " +
+                       std::to_string(s.icp.iterations) + " iterations (" + s.hypothesis + ")");
+  return 0;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -138,34 +168,10 @@ int main(int argc, char** argv) {
       return usage("--trim must be fraction, mad or none");
     o.principal_axes = o.centroid_aligned = !initial_only;
 
-    // Explicit mode.
     if (subject.empty()) {
       if (source.empty() || target.empty())
         return usage("give --subject DIR, or --source A --target B");
-      const TriMesh a = io::read_mesh(source), b = io::read_mesh(target);
-      reg::RegisterSummary s;
-      const Eigen::Isometry3d T =
-          reg::register_rigid(a.V, reg::IcpTarget(b.V, b.F), Eigen::Isometry3d::Identity(), o, &s);
-      Eigen::Quaterniond q(T.linear());
-      if (q.w() < 0) q.coeffs() *= -1;
-      const bool failed = reg::registration_failed(s, max_rms);
-      json j = reg::registration_figures(s, failed);
-      j["rotation"] = {q.w(), q.x(), q.y(), q.z()};
-      j["translation"] = {T.translation().x(), T.translation().y(), T.translation().z()};
-      std::printf("%s\n", j.dump(2).c_str());
-      tool.summary().set("registration", j);
-      if (failed) {
-        const std::string m = source + " -> " + target + ": " +
-                              (s.icp.message.empty() ? "" : s.icp.message + "; ") + "RMS " +
-                              fixed(s.icp.rms_mm, 3) + " mm (max " + fixed(max_rms, 3) + ")";
-        if (!allow_failures) throw QualityError(m);
-        log::warn(m);
-      }
-      if (!out_mesh.empty()) io::write_mesh(out_mesh, moved(T, a.V), a.F);
-      tool.set_result_line("hreg: RMS " + fixed(s.icp.rms_mm, 4) + " mm, inliers " +
-                           fixed(100 * s.icp.inlier_fraction, 1) + "%, " +
-                           std::to_string(s.icp.iterations) + " iterations (" + s.hypothesis + ")");
-      return 0;
+      return run_pair(tool, source, target, out_mesh, o, max_rms, allow_failures);
     }
 
     // Subject mode.
