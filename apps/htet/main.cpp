@@ -10,6 +10,7 @@
 #include "hand/core/error.h"
 #include "hand/core/log.h"
 #include "hand/core/progress.h"
+#include "hand/subject/subject.h"
 #include "hand/tet/hand_tets.h"
 
 namespace fs = std::filesystem;
@@ -79,16 +80,15 @@ int main(int argc, char** argv) {
         format_list.push_back(f);
       }
     if (!subject.empty()) {
-      const fs::path dir(subject);
+      const subject::Path dir(subject);
       if (!fs::is_directory(dir)) throw Error(subject, "no such subject folder");
-      const fs::path ply = dir / "skin" / "neutral.ply";
-      skin = (fs::exists(ply) ? ply : dir / "skin" / "neutral.obj").string();
-      bones = (dir / "bones" / "p00" / "full").string();
-      rig = (dir / "rig" / "rig.json").string();
-      skeleton = (dir / "skeleton.json").string();
-      out = (dir / "tet").string();
-      if (!fs::exists(rig)) throw Error(rig, "missing (run hrig fit --subject DIR)");
-      if (!fs::is_directory(bones)) throw Error(bones, "missing (run hsurf --subject DIR --pose p00)");
+      const subject::Path ply = subject::labelled_skin(dir);
+      skin = (fs::exists(ply) ? ply : subject::skin(dir)).string();
+      bones = subject::bone_meshes(dir, subject::kNeutral, subject::Mode::Full).string();
+      rig = subject::rig(dir).string();
+      skeleton = subject::skeleton(dir).string();
+      out = subject::tet_dir(dir).string();
+      for (const std::string& p : {skin, skeleton, bones, rig}) subject::require(dir, p);
     }
     Timer total;
     const tet::HandTetInputs in = tet::read_hand_tet_inputs(skin, bones, rig, skeleton);

@@ -1,11 +1,10 @@
 // htet's outputs, all or nothing: written into a hidden folder beside OUT, then swapped in.
-#include <unistd.h>
-
 #include <filesystem>
 
 #include "hand/core/error.h"
 #include "hand/core/log.h"
 #include "hand/io/json.h"
+#include "hand/io/output.h"
 #include "hand/tet/hand_tets.h"
 
 namespace hand::tet {
@@ -77,25 +76,9 @@ HandTetInputs read_hand_tet_inputs(const std::string& skin, const std::string& b
 
 void write_hand_tets(const std::string& out_dir, const HandTets& r, const rig::Skeleton& S,
                      const std::vector<std::string>& formats) {
-  const fs::path out = fs::absolute(out_dir);
-  const fs::path parent = out.parent_path();
-  const std::string tag = ".tmp-" + std::to_string(getpid()) + "-" + out.filename().string();
-  const fs::path temp = parent / tag, old = parent / (tag + "-old");
-  std::error_code ec;
-  fs::remove_all(temp, ec);
-  try {
-    fs::create_directories(temp);
-    write_all(temp, r, S, formats);
-    if (fs::exists(out)) fs::rename(out, old);
-    fs::rename(temp, out);
-    fs::remove_all(old, ec);
-  } catch (const fs::filesystem_error& e) {
-    fs::remove_all(temp, ec);
-    throw Error(out.string(), std::string("cannot write: ") + e.what());
-  } catch (...) {
-    fs::remove_all(temp, ec);
-    throw;
-  }
+  io::StagedFolder staged(out_dir, io::StagedFolder::Mode::Replace);
+  write_all(staged.temp(), r, S, formats);
+  staged.commit();
 }
 
 }  // namespace hand::tet

@@ -95,5 +95,16 @@ expect 2 "nu" -- "$BIN/htet" --skin "$SKIN" --bones "$B" --rig "$R" --skeleton "
 absent t8
 expect 1 "" -- "$BIN/htet" --skin "$SKIN" --out t9
 absent t9
-expect 2 "rig/rig.json: missing (run hrig fit" -- "$BIN/htet" --subject "$S"
+expect 2 "bones/p00/full: missing (run hseg" -- "$BIN/htet" --subject "$S"
+# Subject mode reads the standard paths and writes tet/ whole.
+W="$WORK/subject"
+mkdir -p "$W/bones/p00" "$W/rig" && cp -r "$S/skeleton.json" "$S/skin" "$W/" && cp -r "$B" "$W/bones/p00/full"
+expect 2 "rig/rig.json: missing (run hrig fit" -- "$BIN/htet" --subject "$W"
+absent "$W/tet"
+cp "$R" "$W/rig/rig.json"
+expect 0 "wrote $W/tet" -- "$BIN/htet" --subject "$W" --formats veg
+for f in hand.vtu hand.node hand.ele hand.veg outer.obj inner.obj inner.ply creases.ply constraints.json summary.json; do
+  CHECKS=$((CHECKS + 1)); [ -s "$W/tet/$f" ] || fail "subject mode did not write tet/$f"
+done
+valid_json "$W/tet/summary.json"
 finish

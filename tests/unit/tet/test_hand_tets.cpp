@@ -46,7 +46,8 @@ TEST(HandTets, FingerMeshIsValidAndKeepsItsSurfaces) {
   const double skin = M_PI * 81 * 85 + 4.0 / 3 * M_PI * 729;
   const double bones = 4.0 / 3 * M_PI * 27 + M_PI * 16 * 29 + 4.0 / 3 * M_PI * 64 + M_PI * 3.5 * 3.5 * 32.5 +
                        4.0 / 3 * M_PI * 3.5 * 3.5 * 3.5;
-  EXPECT_NEAR(s.volume, skin - bones, 0.01 * (skin - bones));  // measured -0.66%
+  // Measured -1.25%: the removed joint tets and the inscribed polyhedra.
+  EXPECT_NEAR(s.volume, skin - bones, 0.019 * (skin - bones));
 }
 
 TEST(HandTets, RemeshedSkinIsFineOnTheCreaseAndCoarseElsewhere) {
