@@ -40,6 +40,10 @@ int main(int argc, char** argv) {
                  "stages)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 10.0));
+  app.add_option("--max-hole", o.repair.max_hole_mm,
+                 "Skin repair: holes with a shorter border are filled, mm (longer ones exit 2)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1e4));
   app.add_option("--bone-size", o.bone_mm, "Bone edge length, mm")->capture_default_str()->check(CLI::Range(0.05, 50.0));
   app.add_flag("--auto-creases", o.auto_creases,
                "Creases from the rig even when the skin has labels (the default without labels)");

@@ -14,11 +14,13 @@
 #include <set>
 
 #include "hand/core/error.h"
+#include "hand/core/format.h"
 #include "hand/core/log.h"
 #include "hand/core/progress.h"
 #include "hand/mesh/boolean.h"
 #include "hand/mesh/mesh_query.h"
 #include "hand/mesh/mesh_stats.h"
+#include "hand/mesh/repair.h"
 #include "hand/mesh/surface_distance.h"
 #include "hand/tet/tet_stats.h"
 #include "steps.h"
@@ -45,11 +47,36 @@ void require_closed(const TriMesh& m, const std::string& what) {
     throw Error(what, std::to_string(s.components) + " components; the skin must be one closed surface");
 }
 
+// The skin as given when it is one closed, manifold, oriented surface; else repaired
+// (mesh::repair_surface), with what was done in the figures and a warning.
+TriMesh usable_skin(const HandTetInputs& in, const HandTetOptions& o, json& fig) {
+  io::validate_mesh(in.skin.V, in.skin.F, in.skin_path);
+  const mesh::MeshStats st = mesh::mesh_stats(in.skin.V, in.skin.F);
+  if (st.closed && st.manifold && st.oriented && st.components == 1 && st.volume > 0) return in.skin;
+  std::vector<Eigen::Vector3d> centres;
+  for (const TriMesh& b : in.bones)
+    if (b.V.rows() > 0) centres.push_back(b.V.colwise().mean().transpose());
+  mesh::RepairSummary rs;
+  TriMesh skin = mesh::repair_surface(in.skin, centres, o.repair, in.skin_path, &rs);
+  fig["skin_repair"] = {{"soup_fixes", rs.soup_fixes},     {"reoriented", rs.reoriented},
+                        {"stitched", rs.stitched},         {"holes_filled", rs.holes_filled},
+                        {"holes_left", rs.holes_left},     {"largest_hole_left_mm", rs.largest_hole_left_mm},
+                        {"components", rs.components},     {"components_dropped", rs.components_dropped}};
+  log::warn(in.skin_path + ": repaired: " + std::to_string(rs.soup_fixes) + " duplicate or degenerate items, " +
+            (rs.reoriented ? "reoriented, " : "") + std::to_string(rs.stitched) + " edges stitched, " +
+            std::to_string(rs.holes_filled) + " holes filled, " + std::to_string(rs.components_dropped) +
+            " components dropped");
+  if (rs.holes_left > 0)
+    throw Error(in.skin_path, "not closed after repair: " + std::to_string(rs.holes_left) +
+                                  " holes longer than " + fixed(o.repair.max_hole_mm, 1) + " mm (the largest " +
+                                  fixed(rs.largest_hole_left_mm, 1) + " mm; --max-hole)");
+  return skin;
+}
+
 // Checks the inputs: meshes valid and closed, every bone with a rig joint or a parent, the
 // rig matching the skeleton, every bone inside the skin.
-void check_inputs(const HandTetInputs& in, const mesh::MeshQuery& skin) {
-  io::validate_mesh(in.skin.V, in.skin.F, in.skin_path);
-  require_closed(in.skin, in.skin_path);
+void check_inputs(const HandTetInputs& in, const TriMesh& skin_mesh, const mesh::MeshQuery& skin) {
+  require_closed(skin_mesh, in.skin_path);
   const rig::Skeleton& S = in.skeleton;
   if (in.bones.size() != S.bones.size()) throw Error(in.bones_dir, "bone list does not match the skeleton");
   int present = 0;
@@ -75,8 +102,7 @@ void check_inputs(const HandTetInputs& in, const mesh::MeshQuery& skin) {
 
 // The skin's crease labels: the input's, or computed from the rig. With input labels the
 // automatic ones are computed too and their agreement reported (area shares).
-Eigen::VectorXi crease_input(const HandTetInputs& in, const HandTetOptions& o, json& fig) {
-  const TriMesh& skin = in.skin;
+Eigen::VectorXi crease_input(const HandTetInputs& in, const TriMesh& skin, const HandTetOptions& o, json& fig) {
   const bool labelled = skin.face_labels.size() == skin.F.rows() && skin.face_labels.maxCoeff() > 0;
   fig["creases_from"] = labelled && !o.auto_creases ? "input labels" : "rig";
   const Eigen::VectorXi automatic = auto_creases(skin, in.bones, in.skeleton, in.rig, o.crease_band_mm);
@@ -302,13 +328,13 @@ HandTets build_hand_tets(const HandTetInputs& in, const HandTetOptions& o) {
   json& fig = r.figures;
   const rig::Skeleton& S = in.skeleton;
   Timer t;
-  const mesh::MeshQuery skin_query(in.skin.V, in.skin.F, in.skin_path);
-  check_inputs(in, skin_query);
+  TriMesh skin = usable_skin(in, o, fig);
+  const mesh::MeshQuery skin_query(skin.V, skin.F, in.skin_path);
+  check_inputs(in, skin, skin_query);
   r.seconds["check"] = t.seconds();
 
   t.reset();
-  TriMesh skin = in.skin;
-  skin.face_labels = crease_input(in, o, fig);
+  skin.face_labels = crease_input(in, skin, o, fig);
   r.seconds["creases"] = t.seconds();
 
   t.reset();

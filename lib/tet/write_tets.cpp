@@ -35,11 +35,17 @@ json constraints_json(const HandTets& r, const rig::Skeleton& S) {
 
 void write_all(const fs::path& dir, const HandTets& r, const rig::Skeleton& S, const std::vector<std::string>& formats) {
   io::write_tet_mesh((dir / "hand.vtu").string(), r.mesh);
-  io::write_tet_mesh((dir / "hand.node").string(), r.mesh);
+  // The other formats hold the material ids (and .veg/.msh the table), not the fields.
+  TetMesh plain;
+  plain.V = r.mesh.V;
+  plain.T = r.mesh.T;
+  plain.cell_data["material"] = r.mesh.cell_data.at("material");
+  io::write_tet_mesh((dir / "hand.node").string(), plain);
+  plain.materials = r.mesh.materials;
   for (const std::string& f : formats) {
     if (f == "vtu" || f == "node") continue;
     if (f != "veg" && f != "msh") throw Error("--formats: unknown format '" + f + "' (vtu, node, veg, msh)");
-    io::write_tet_mesh((dir / ("hand." + f)).string(), r.mesh);
+    io::write_tet_mesh((dir / ("hand." + f)).string(), plain);
   }
   io::write_mesh((dir / "outer.obj").string(), r.outer.V, r.outer.F);
   io::write_mesh((dir / "inner.obj").string(), r.inner.V, r.inner.F);

@@ -51,8 +51,13 @@ fi
 python3 - "$S/skin/neutral.obj" <<'PY'
 import sys
 lines = open(sys.argv[1]).read().splitlines()
-faces = [i for i, l in enumerate(lines) if l.startswith("f ")]
-open("open.obj", "w").write("\n".join(l for i, l in enumerate(lines) if i != faces[0]) + "\n")
+# An open skin that repair cannot close: the faces beyond y = 150 mm (the middle fingertip) cut
+# away, a hole far longer than --max-hole.
+vs = [tuple(map(float, l.split()[1:4])) for l in lines if l.startswith("v ")]
+def keep(l):
+    if not l.startswith("f "): return True
+    return max(vs[int(t.split("/")[0]) - 1][1] for t in l.split()[1:4]) < 150
+open("open.obj", "w").write("\n".join(l for l in lines if keep(l)) + "\n")
 verts = [i for i, l in enumerate(lines) if l.startswith("v ")]
 lines[verts[3]] = "v nan 0 0"
 open("nan.obj", "w").write("\n".join(lines) + "\n")
@@ -79,7 +84,7 @@ echo '{"crease": {"nu": 0.5}}' > badnu.json
 
 expect 2 "nosuch.ply: no such file" -- "$BIN/htet" --skin nosuch.ply --bones "$B" --rig "$R" --skeleton "$K" --out t1
 absent t1
-expect 2 "open.obj: not closed" -- "$BIN/htet" --skin open.obj --bones "$B" --rig "$R" --skeleton "$K" --out t2
+expect 2 "open.obj: not closed after repair" -- "$BIN/htet" --skin open.obj --bones "$B" --rig "$R" --skeleton "$K" --out t2
 absent t2
 expect 2 "nan.obj" -- "$BIN/htet" --skin nan.obj --bones "$B" --rig "$R" --skeleton "$K" --out t3
 absent t3

@@ -10,6 +10,7 @@
 #include "hand/io/mesh_io.h"
 #include "hand/io/tet_io.h"
 #include "hand/mesh/remesh.h"
+#include "hand/mesh/repair.h"
 #include "hand/rig/rig.h"
 #include "hand/rig/skeleton.h"
 #include "hand/tet/tetrahedralize.h"
@@ -36,6 +37,7 @@ MaterialTable load_materials(const std::string& path, const rig::Skeleton& skele
 
 struct HandTetOptions {
   mesh::RemeshOptions skin;   ///< coarse_mm 2.5, fine_mm (crease) 0.5
+  mesh::RepairOptions repair; ///< for skins that are not one closed oriented surface
   double bone_mm = 2.5;       ///< bone remeshing target
   bool auto_creases = false;  ///< creases from the rig even when the skin has labels
   double crease_band_mm = 3.0;   ///< width of an automatic joint crease band
