@@ -4,7 +4,8 @@
 # "skimage", hseg's per-bone random walks side by side with scikit-image's random_walker on the
 # same problems (hand_bench_seg export + scripts/bench_skimage.py; bones: the space-separated
 # names in $HAND_BENCH_SKIMAGE_BONES, default all 27), and as case "open3d" hreg's ICP side by
-# side with Open3D's registration_icp (hand_bench_reg export + scripts/bench_open3d.py).
+# side with Open3D's registration_icp (hand_bench_reg export + scripts/bench_open3d.py), and
+# with "tetwild" in the filter htet's tets beside fTetWild's (scripts/bench_tetwild.py).
 #   Usage: scripts/bench.sh [RUNS] [CASE-FILTER-REGEX]
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -52,6 +53,11 @@ peer() {
 peer skimage "$build/bench/hand_bench_seg" bench_skimage.py scikit-image ${HAND_BENCH_SKIMAGE_BONES:-}
 # hreg's ICP against Open3D's registration_icp on the same pairs and initial guesses.
 peer open3d "$build/bench/hand_bench_reg" bench_open3d.py open3d
+# htet's tets against fTetWild's (pytetwild) on the same surfaces: only when the filter names
+# "tetwild" (fTetWild takes about 3 minutes per run on 2 cores).
+if [[ "$filter" == *tetwild* ]]; then
+  peer tetwild "$build/bench/hand_bench_tet" bench_tetwild.py pytetwild
+fi
 # Median seconds and median peak memory per (stage, size); the quality of the last run.
 python3 - "$raw" "$runs" <<'PY'
 import json, statistics, sys
@@ -76,6 +82,11 @@ if [[ -s "$peer_txt.skimage" ]]; then
   echo
   echo "hseg vs scikit-image random_walker (cg_j), per bone, same problems (one run of the export; its rows above are medians of 3 solves per bone, not of RUNS):"
   grep -v '^{' "$peer_txt.skimage"
+fi
+if [[ -s "$peer_txt.tetwild" ]]; then
+  echo
+  echo "htet's tets vs fTetWild (pytetwild), same skin and bone surfaces:"
+  grep -v '^{' "$peer_txt.tetwild"
 fi
 if [[ -s "$peer_txt.open3d" ]]; then
   echo

@@ -132,4 +132,21 @@ if os.path.exists(f"{out}/hrig-retarget.json"):
           f"{r['mean_ik_ms']:.1f} ms per frame -> {r['output']}")
 PY
 echo "   rig: $subject/rig/rig.json, report.csv, loo.csv; animations: $subject/anim/"
+
+# 5. The soft-tissue tet mesh (htet) between the skin and hsurf's neutral bones, constrained
+# through hrig's fitted rig.
+echo "-- htet: soft-tissue tet mesh, joint tets removed, bone constraints, materials"
+"$bin/htet" --subject "$subject" --quiet --summary "$out/htet.json"
+python3 - "$out/htet.json" <<'PY'
+import json, sys
+j = json.load(open(sys.argv[1]))
+f, t = j["figures"], j["timings"]
+q, c = f["quality"], f["constraints"]
+print(f"   {f['tets']} tets, {f['vertices']} vertices (paper: 101,941 / 29,583); skin {f['outer']['faces']} "
+      f"and bones {f['inner']['faces']} triangles; min dihedral {q['min_dihedral_deg']:.1f} deg, "
+      f"{q['tets_below_10deg']} tets under 10 deg, none inverted: {q['inverted'] == 0}")
+print(f"   {c['total']} constrained vertices, every bone: {not c['bones_without']}; "
+      f"sweep {t['sweep']:.1f} s (paper: 10 min), TetGen {t['tetgen']:.1f} s, whole htet {j['seconds']:.0f} s")
+PY
+echo "   tets: $subject/tet/hand.vtu (ParaView), constraints.json, summary.json"
 echo "== results in $out"

@@ -126,6 +126,8 @@ json tet_info(const std::string& path) {
           {"degenerate_tets", s.degenerate},
           {"radius_ratio", {{"min", s.min_radius_ratio}, {"mean", s.mean_radius_ratio}}},
           {"worst_tet", s.worst_tet},
+          {"min_dihedral_deg", s.min_dihedral_deg},
+          {"max_radius_edge", std::isfinite(s.max_radius_edge) ? json(s.max_radius_edge) : json("inf")},
           {"bounds_min_mm", vec(s.lo)},
           {"bounds_max_mm", vec(s.hi)},
           {"fields", fields},
@@ -291,6 +293,8 @@ void print_text(const std::string& path, const json& j) {
     line("radius ratio", "min " + num(j["radius_ratio"]["min"]) + " (tet " +
                              std::to_string(j["worst_tet"].get<int>()) + "), mean " +
                              num(j["radius_ratio"]["mean"]));
+    line("min dihedral angle", num(j["min_dihedral_deg"]) + " deg");
+    line("max radius-edge", j["max_radius_edge"].is_number() ? num(j["max_radius_edge"]) : "inf (a flat tet)");
     line("bounds", range3(j["bounds_min_mm"], j["bounds_max_mm"]));
     if (!j["fields"].empty()) line("fields", j["fields"].dump());
     for (const auto& m : j["materials"])

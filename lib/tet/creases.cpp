@@ -1,6 +1,7 @@
 // Automatic skin creases and dorsal directions from the rig (issue 13: nobody paints them).
 #include <Eigen/Dense>
 #include <cmath>
+#include <memory>
 
 #include "hand/mesh/mesh_query.h"
 #include "face_geometry.h"
@@ -39,29 +40,26 @@ JointFrame joint_frame(const rig::RigJoint& rj, const TriMesh& child) {
   return f;
 }
 
-// Index of the bone whose mesh is nearest to p (-1 without bones).
+// Index of the bone whose mesh is nearest to p: one tree over all bones' faces.
 struct NearestBone {
-  std::vector<int> bone;
-  std::vector<mesh::MeshQuery> q;
+  std::vector<int> bone_of_face;
+  std::unique_ptr<mesh::MeshQuery> q;
   explicit NearestBone(const std::vector<TriMesh>& bones) {
-    for (std::size_t b = 0; b < bones.size(); ++b)
-      if (bones[b].F.rows() > 0) {
-        bone.push_back(static_cast<int>(b));
-        q.emplace_back(bones[b].V, bones[b].F, "bone " + std::to_string(b));
-      }
-  }
-  int operator()(const Eigen::Vector3d& p) const {
-    int best = -1;
-    double dist = 1e300;
-    for (std::size_t i = 0; i < q.size(); ++i) {
-      const double d = q[i].distance(p);
-      if (d < dist) {
-        dist = d;
-        best = bone[i];
-      }
+    Eigen::Index nv = 0, nf = 0;
+    for (const TriMesh& b : bones) nv += b.V.rows(), nf += b.F.rows();
+    Eigen::MatrixXd V(nv, 3);
+    Eigen::MatrixXi F(nf, 3);
+    nv = nf = 0;
+    for (std::size_t b = 0; b < bones.size(); ++b) {
+      V.middleRows(nv, bones[b].V.rows()) = bones[b].V;
+      F.middleRows(nf, bones[b].F.rows()) = bones[b].F.array() + static_cast<int>(nv);
+      bone_of_face.insert(bone_of_face.end(), bones[b].F.rows(), static_cast<int>(b));
+      nv += bones[b].V.rows();
+      nf += bones[b].F.rows();
     }
-    return best;
+    q = std::make_unique<mesh::MeshQuery>(V, F, "bones");
   }
+  int operator()(const Eigen::Vector3d& p) const { return bone_of_face[q->closest(p).face]; }
 };
 
 bool is_finger_joint(const rig::Skeleton& S, const rig::Joint& j) {

@@ -341,12 +341,17 @@ HandTets build_hand_tets(const HandTetInputs& in, const HandTetOptions& o) {
   mesh::RemeshSummary rs;
   r.outer = mesh::remesh_regions(skin, o.skin, &rs);
   Eigen::VectorXd dist;
-  mesh::point_mesh_distances(in.skin.V, in.skin.F, r.outer.V, dist);
+  mesh::point_mesh_distances(skin.V, skin.F, r.outer.V, dist);
+  const mesh::MeshStats os = mesh::mesh_stats(r.outer.V, r.outer.F);
+  if (!os.closed || !os.manifold || !os.oriented)
+    throw QualityError("the remeshed skin is not a closed oriented manifold (" + std::to_string(os.boundary_edges) +
+                       " boundary, " + std::to_string(os.nonmanifold_edges) + " non-manifold edges)");
   fig["outer"] = {{"input_faces", rs.input_faces},         {"faces", rs.output_faces},
                   {"vertices", rs.output_vertices},        {"stages", rs.stages}, {"repaired_faces", rs.repaired_faces},
                   {"min_angle_deg", rs.min_angle_deg},     {"mean_edge_crease_mm", rs.mean_edge_fine},
                   {"mean_edge_other_mm", rs.mean_edge_coarse}, {"distance_to_input_mean_mm", dist.mean()},
-                  {"distance_to_input_max_mm", dist.maxCoeff()}};
+                  {"distance_to_input_max_mm", dist.maxCoeff()},
+                  {"closed_manifold_oriented", true}};
   r.seconds["remesh_skin"] = t.seconds();
 
   t.reset();

@@ -3,6 +3,7 @@
 // truth rig; rows for the whole stage and its timed steps (sweep, TetGen, skin remeshing).
 // Case htet-myohand does the same with the MyoHand bones (skipped without ../shared/data).
 //   hand_bench_tet CASE    (cases: --list)
+//   hand_bench_tet export DIR   htet's outputs for the phantom case in DIR (for bench_tetwild.py)
 #include <cstring>
 #include <filesystem>
 
@@ -16,11 +17,14 @@ namespace fs = std::filesystem;
 
 namespace {
 
-void run(const std::string& subject, const std::string& label) {
+tet::HandTetInputs inputs(const std::string& subject) {
   const fs::path s(subject);
-  const tet::HandTetInputs in =
-      tet::read_hand_tet_inputs((s / "skin/neutral.ply").string(), (s / "truth/bones/p00/full").string(),
-                                (s / "truth/rig.json").string(), (s / "skeleton.json").string());
+  return tet::read_hand_tet_inputs((s / "skin/neutral.ply").string(), (s / "truth/bones/p00/full").string(),
+                                   (s / "truth/rig.json").string(), (s / "skeleton.json").string());
+}
+
+void run(const std::string& subject, const std::string& label) {
+  const tet::HandTetInputs in = inputs(subject);
   Timer t;
   const tet::HandTets r = tet::build_hand_tets(in, tet::HandTetOptions());
   const double seconds = t.seconds();
@@ -38,6 +42,17 @@ void run(const std::string& subject, const std::string& label) {
 
 int main(int argc, char** argv) {
   const char* cases[] = {"htet-phantom", "htet-myohand"};
+  if (argc == 3 && !std::strcmp(argv[1], "export")) {
+    log::set_level(log::Level::Quiet);
+    phantom::PhantomOptions o;
+    o.voxel_mm = 2.0;
+    o.poses = 2;
+    o.pictures = false;
+    const tet::HandTetInputs in = inputs(bench::cached_phantom("HAND_BENCH_TET_SUBJECT", o, "hand-bench-tet-phantom"));
+    const tet::HandTets r = tet::build_hand_tets(in, tet::HandTetOptions());
+    tet::write_hand_tets(argv[2], r, in.skeleton, {});
+    return 0;
+  }
   if (argc != 2 || !std::strcmp(argv[1], "--list")) {
     for (const char* c : cases) std::printf("%s\n", c);
     return argc == 2 ? 0 : 1;
