@@ -37,7 +37,12 @@ mkdir -p "$build"
 exec 9> "$build/.setup.lock"
 flock 9
 if [ ! -f "$build/build.ninja" ]; then
-  cmake -S "$here" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE="${HAND_BUILD_TYPE:-Release}"
+  launcher=()
+  # ccache, where the machine has it (not installed by this script), for rebuilds in new clones.
+  if command -v ccache > /dev/null && [ -z "${HAND_NO_CCACHE:-}" ]; then
+    launcher=(-DCMAKE_C_COMPILER_LAUNCHER=ccache -DCMAKE_CXX_COMPILER_LAUNCHER=ccache)
+  fi
+  cmake -S "$here" -B "$build" -G Ninja -DCMAKE_BUILD_TYPE="${HAND_BUILD_TYPE:-Release}" "${launcher[@]}"
 fi
 # Two compile jobs at most: CGAL translation units need over 1 GB each.
 ninja -C "$build" -j "${HAND_JOBS:-2}"
