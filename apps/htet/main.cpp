@@ -10,6 +10,7 @@
 #include "hand/core/error.h"
 #include "hand/core/log.h"
 #include "hand/core/progress.h"
+#include "hand/io/volume_io.h"
 #include "hand/subject/subject.h"
 #include "hand/tet/hand_tets.h"
 
@@ -19,7 +20,7 @@ using hand::cli::fixed;
 
 int main(int argc, char** argv) {
   cli::Tool tool("htet", "Soft-tissue tet mesh between the skin and the bones, with bone constraints and materials");
-  std::string subject, skin, bones, rig, out, skeleton, materials, formats = "vtu,node";
+  std::string subject, skin, bones, rig, out, skeleton, materials, mri, formats = "vtu,node";
   tet::HandTetOptions o;
   auto& app = tool.app();
   app.add_option("--subject", subject,
@@ -29,6 +30,9 @@ int main(int argc, char** argv) {
   app.add_option("--rig", rig, "Explicit mode: rig.json");
   app.add_option("--skeleton", skeleton, "Explicit mode: skeleton.json (default: share/skeleton.json)");
   app.add_option("--out", out, "Explicit mode: output folder");
+  app.add_flag("--align", o.align,
+               "Fit the skin rigidly to the MRI's skin surface first (subject mode: mri/p00.nii.gz)");
+  app.add_option("--mri", mri, "Explicit mode: the neutral scan for --align");
   app.add_option("--coarse", o.skin.coarse_mm, "Skin edge length away from the creases, mm")
       ->capture_default_str()
       ->check(CLI::Range(0.05, 50.0));
@@ -93,9 +97,21 @@ int main(int argc, char** argv) {
       skeleton = subject::skeleton(dir).string();
       out = subject::tet_dir(dir).string();
       for (const std::string& p : {skin, skeleton, bones, rig}) subject::require(dir, p);
+      if (o.align) {
+        mri = subject::mri(dir, subject::kNeutral).string();
+        subject::require(dir, mri);
+      }
     }
     Timer total;
-    const tet::HandTetInputs in = tet::read_hand_tet_inputs(skin, bones, rig, skeleton);
+    if (o.align && mri.empty()) {
+      log::error("--align needs --mri SCAN in explicit mode (see --help)");
+      return kExitUsage;
+    }
+    tet::HandTetInputs in = tet::read_hand_tet_inputs(skin, bones, rig, skeleton);
+    if (o.align) {
+      in.mri = io::read_volume(mri);
+      in.mri_path = mri;
+    }
     if (!materials.empty()) o.materials = tet::load_materials(materials, in.skeleton);
     log::info("htet: meshing " + in.skin_path);
     const tet::HandTets r = tet::build_hand_tets(in, o);

@@ -22,6 +22,7 @@
 #include "hand/mesh/mesh_stats.h"
 #include "hand/mesh/repair.h"
 #include "hand/mesh/surface_distance.h"
+#include "hand/reg/align_skin.h"
 #include "hand/tet/tet_stats.h"
 #include "steps.h"
 
@@ -71,6 +72,27 @@ TriMesh usable_skin(const HandTetInputs& in, const HandTetOptions& o, json& fig)
                                   " holes longer than " + fixed(o.repair.max_hole_mm, 1) + " mm (the largest " +
                                   fixed(rs.largest_hole_left_mm, 1) + " mm; --max-hole)");
   return skin;
+}
+
+// The skin moved onto the scan's skin surface (reg::align_skin); the motion in the figures.
+void align_to_scan(const HandTetInputs& in, TriMesh& skin, json& fig) {
+  if (in.mri.empty()) throw Error(in.skin_path, "--align needs the neutral MRI scan");
+  reg::SkinAlignSummary as;
+  const Eigen::Isometry3d T = reg::align_skin(skin, in.mri, reg::SkinAlignOptions(), in.skin_path, &as);
+  skin.V = (skin.V * T.linear().transpose()).rowwise() + T.translation().transpose();
+  const Eigen::Quaterniond q(T.linear());
+  fig["skin_alignment"] = {{"scan", in.mri_path},
+                           {"threshold", as.threshold},
+                           {"scan_skin_faces", as.scan_skin_faces},
+                           {"rotation_deg", as.rotation_deg},
+                           {"translation_mm", as.translation_mm},
+                           {"mean_distance_before_mm", as.mean_before_mm},
+                           {"mean_distance_after_mm", as.mean_after_mm},
+                           {"icp_rms_mm", as.icp_rms_mm},
+                           {"iterations", as.iterations},
+                           {"status", as.status},
+                           {"rotation", {q.w(), q.x(), q.y(), q.z()}},
+                           {"translation", {T.translation().x(), T.translation().y(), T.translation().z()}}};
 }
 
 // Checks the inputs: meshes valid and closed, every bone with a rig joint or a parent, the
@@ -329,6 +351,7 @@ HandTets build_hand_tets(const HandTetInputs& in, const HandTetOptions& o) {
   const rig::Skeleton& S = in.skeleton;
   Timer t;
   TriMesh skin = usable_skin(in, o, fig);
+  if (o.align) align_to_scan(in, skin, fig);
   const mesh::MeshQuery skin_query(skin.V, skin.F, in.skin_path);
   check_inputs(in, skin, skin_query);
   r.seconds["check"] = t.seconds();

@@ -100,6 +100,8 @@ expect 2 "nu" -- "$BIN/htet" --skin "$SKIN" --bones "$B" --rig "$R" --skeleton "
 absent t8
 expect 1 "" -- "$BIN/htet" --skin "$SKIN" --out t9
 absent t9
+expect 1 "--align needs --mri" -- "$BIN/htet" --skin "$SKIN" --bones "$B" --rig "$R" --skeleton "$K" --out t10 --align
+absent t10
 expect 2 "bones/p00/full: missing (run hseg" -- "$BIN/htet" --subject "$S"
 # Subject mode reads the standard paths and writes tet/ whole.
 W="$WORK/subject"

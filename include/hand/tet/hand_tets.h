@@ -9,6 +9,7 @@
 
 #include "hand/io/mesh_io.h"
 #include "hand/io/tet_io.h"
+#include "hand/io/volume.h"
 #include "hand/mesh/remesh.h"
 #include "hand/mesh/repair.h"
 #include "hand/rig/rig.h"
@@ -38,6 +39,8 @@ MaterialTable load_materials(const std::string& path, const rig::Skeleton& skele
 struct HandTetOptions {
   mesh::RemeshOptions skin;   ///< coarse_mm 2.5, fine_mm (crease) 0.5
   mesh::RepairOptions repair; ///< for skins that are not one closed oriented surface
+  /// Fit the skin rigidly to the skin surface of HandTetInputs::mri first (reg::align_skin).
+  bool align = false;
   double bone_mm = 2.5;       ///< bone remeshing target
   bool auto_creases = false;  ///< creases from the rig even when the skin has labels
   double crease_band_mm = 3.0;   ///< width of an automatic joint crease band
@@ -59,6 +62,8 @@ struct HandTetInputs {
   rig::Skeleton skeleton;
   rig::Rig rig;
   std::string skin_path, bones_dir, rig_path;  ///< for messages
+  Volume mri;                  ///< the neutral scan, for HandTetOptions::align
+  std::string mri_path;
 };
 
 /// A tet vertex attached to a bone: its neutral position moves rigidly with the bone.
