@@ -1,0 +1,76 @@
+#pragma once
+// One quasi-static frame: Newton on elastic energy plus constraint springs.
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "hand/sim/assemble.h"
+
+namespace hand::sim {
+
+/// A zero-length spring from a vertex to a target point (issue 14: 10 N/mm to the bone point).
+struct Spring {
+  int vertex = 0;
+  Eigen::Vector3d target = Eigen::Vector3d::Zero();  ///< mm
+  double stiffness = 10.0;                           ///< N/mm
+};
+
+struct StaticSolveOptions {
+  int max_iterations = 50;
+  /// Stop when \f$ \|g\| \le \mathrm{tolerance} \cdot \|g_0\| \f$ (g0: the gradient at the start).
+  double gradient_tolerance = 1e-6;
+  /// Also stop when \f$ \|g\| \le \f$ this (N); 0: the relative test only.
+  double absolute_gradient_tolerance = 0;
+  /// Step halvings before the line search gives up.
+  int max_line_search = 40;
+  /// Sufficient decrease (Armijo) constant.
+  double armijo = 1e-4;
+  /// Each tet's Hessian projected to PSD (Newton's system stays positive definite).
+  bool project_hessian = true;
+};
+
+enum class SolveStatus {
+  Converged,            ///< relative (or absolute) gradient norm reached
+  MaxIterations,        ///< max_iterations without convergence
+  LineSearchFailed,     ///< no step with sufficient decrease and no inverted tet
+  FactorizationFailed,  ///< the Newton matrix was not positive definite (unheld rigid mode)
+  InvertedStart,        ///< the start positions have a tet with J <= 0
+};
+const char* to_string(SolveStatus s);
+
+/// What one solve did, as Ceres' Solver::Summary (the frame row of frames.csv).
+struct StaticSolveSummary {
+  SolveStatus status = SolveStatus::MaxIterations;
+  std::string message;
+  int iterations = 0;              ///< Newton steps taken
+  int line_search_halvings = 0;    ///< over all iterations
+  int inversion_halvings = 0;      ///< of those, halvings for a tet with J <= 0
+  double initial_gradient_norm = 0;
+  double gradient_norm = 0;        ///< N
+  double energy = 0;               ///< elastic + springs (N mm)
+  double elastic_energy = 0;       ///< N mm
+  double min_J = 0;
+  double seconds = 0;
+  double assemble_seconds = 0;     ///< energy + gradient + Hessian, all iterations
+  double factorize_seconds = 0;    ///< CHOLMOD numeric factorizations, all iterations
+  double analyze_seconds = 0;      ///< CHOLMOD symbolic analysis (once)
+};
+
+/// Total energy minimised by static_solve:
+/// \f[ W(x) = \sum_t V_t \psi(F_t(x)) + \sum_s \frac{k_s}{2} \|x_{i_s} - p_s\|^2 \f]
+double spring_energy(const Eigen::MatrixXd& X, const std::vector<Spring>& springs);
+
+/// Newton's method on W(x): per iteration the Hessian with each tet's block projected to PSD
+/// plus k I per spring, a CHOLMOD supernodal factorization (analysis once per call), the
+/// Newton step d = -H^-1 g, and a backtracking line search that halves the step while a tet
+/// has J <= 0 or \f$ W(x + a d) > W(x) + c\,a\,g^T d \f$. Stops on the relative gradient norm
+/// or max_iterations.
+/// @param[in]     model    rest data and pattern of the tet mesh
+/// @param[in]     springs  constrained vertices, targets, stiffnesses
+/// @param[in,out] X        #V by 3 start positions (warm start), the solution on return
+/// Throws hand::Error for a spring naming a missing vertex or a bad stiffness; a solve that
+/// does not converge is a status, not an exception.
+StaticSolveSummary static_solve(const ElasticModel& model, const std::vector<Spring>& springs,
+                                const StaticSolveOptions& options, Eigen::MatrixXd& X);
+
+}  // namespace hand::sim

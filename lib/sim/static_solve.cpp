@@ -1,0 +1,174 @@
+#include "hand/sim/static_solve.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <string>
+
+#include "hand/core/error.h"
+#include "hand/sim/cholmod_solver.h"
+
+namespace hand::sim {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double since(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+void check_springs(const ElasticModel& model, const std::vector<Spring>& springs) {
+  for (std::size_t s = 0; s < springs.size(); ++s) {
+    const Spring& sp = springs[s];
+    if (sp.vertex < 0 || sp.vertex >= model.num_vertices())
+      throw Error("spring " + std::to_string(s) + ": vertex " + std::to_string(sp.vertex) +
+                  " out of range (#V = " + std::to_string(model.num_vertices()) + ")");
+    if (!(sp.stiffness >= 0) || !std::isfinite(sp.stiffness) || !sp.target.allFinite())
+      throw Error("spring " + std::to_string(s) + ": stiffness must be >= 0 and the target finite");
+  }
+}
+
+// Diagonal entries of vertices in no tet and on no spring: 1, so the system stays definite
+// and their (zero) step is zero.
+std::vector<int> free_floating_dofs(const ElasticModel& model, const std::vector<Spring>& springs) {
+  std::vector<char> used(static_cast<std::size_t>(model.num_vertices()), 0);
+  const Eigen::MatrixXi& T = model.tets();
+  for (Eigen::Index i = 0; i < T.size(); ++i) used[static_cast<std::size_t>(T.data()[i])] = 1;
+  for (const Spring& s : springs)
+    if (s.stiffness > 0) used[static_cast<std::size_t>(s.vertex)] = 1;
+  std::vector<int> dofs;
+  for (int v = 0; v < model.num_vertices(); ++v)
+    if (!used[static_cast<std::size_t>(v)])
+      for (int k = 0; k < 3; ++k) dofs.push_back(3 * v + k);
+  return dofs;
+}
+
+// W, its gradient and its Newton matrix at X.
+struct Evaluation {
+  double energy = 0, elastic = 0;
+  Eigen::VectorXd g;
+};
+
+void add_springs(const Eigen::MatrixXd& X, const std::vector<Spring>& springs, Evaluation& ev) {
+  for (const Spring& s : springs)
+    ev.g.segment<3>(3 * s.vertex) += s.stiffness * (X.row(s.vertex).transpose() - s.target);
+  ev.energy = ev.elastic + spring_energy(X, springs);
+}
+
+void evaluate(const ElasticModel& model, const std::vector<Spring>& springs,
+              const std::vector<int>& floating, const StaticSolveOptions& o,
+              const Eigen::MatrixXd& X, Evaluation& ev, Eigen::SparseMatrix<double>& H) {
+  ev.elastic = model.energy_gradient_hessian(X, ev.g, H, o.project_hessian);
+  add_springs(X, springs, ev);
+  double* values = H.valuePtr();
+  for (const Spring& s : springs)
+    for (int k = 0; k < 3; ++k) values[model.diagonal_position(3 * s.vertex + k)] += s.stiffness;
+  for (int d : floating) values[model.diagonal_position(d)] = 1;
+}
+
+double total_energy(const ElasticModel& model, const std::vector<Spring>& springs,
+                    const Eigen::MatrixXd& X) {
+  return model.energy(X) + spring_energy(X, springs);
+}
+
+// Backtracking from the full Newton step: halve while a tet inverts or the energy does not
+// decrease enough. Returns the step length, 0 when none was found.
+double line_search(const ElasticModel& model, const std::vector<Spring>& springs,
+                   const StaticSolveOptions& o, const Eigen::MatrixXd& X,
+                   const Eigen::MatrixXd& D, double energy, double slope,
+                   StaticSolveSummary& s, Eigen::MatrixXd& X_new) {
+  double a = 1;
+  for (int k = 0; k <= o.max_line_search; ++k, a *= 0.5) {
+    X_new = X + a * D;
+    if (!(model.min_jacobian(X_new) > 0)) {
+      ++s.inversion_halvings;
+      ++s.line_search_halvings;
+      continue;
+    }
+    if (total_energy(model, springs, X_new) <= energy + o.armijo * a * slope) return a;
+    ++s.line_search_halvings;
+  }
+  return 0;
+}
+
+}  // namespace
+
+const char* to_string(SolveStatus s) {
+  switch (s) {
+    case SolveStatus::Converged: return "converged";
+    case SolveStatus::MaxIterations: return "max_iterations";
+    case SolveStatus::LineSearchFailed: return "line_search_failed";
+    case SolveStatus::FactorizationFailed: return "factorization_failed";
+    case SolveStatus::InvertedStart: return "inverted_start";
+  }
+  return "unknown";
+}
+
+double spring_energy(const Eigen::MatrixXd& X, const std::vector<Spring>& springs) {
+  double e = 0;
+  for (const Spring& s : springs)
+    e += 0.5 * s.stiffness * (X.row(s.vertex).transpose() - s.target).squaredNorm();
+  return e;
+}
+
+StaticSolveSummary static_solve(const ElasticModel& model, const std::vector<Spring>& springs,
+                                const StaticSolveOptions& o, Eigen::MatrixXd& X) {
+  const auto t0 = Clock::now();
+  StaticSolveSummary s;
+  if (X.rows() != model.num_vertices() || X.cols() != 3)
+    throw Error("static solve: positions are " + std::to_string(X.rows()) + " by " +
+                std::to_string(X.cols()) + ", the mesh has " +
+                std::to_string(model.num_vertices()) + " vertices");
+  check_springs(model, springs);
+  const std::vector<int> floating = free_floating_dofs(model, springs);
+  s.min_J = model.min_jacobian(X);
+  auto finish = [&](SolveStatus status, std::string message) {
+    s.status = status;
+    s.message = std::move(message);
+    s.seconds = since(t0);
+    return s;
+  };
+  if (!(s.min_J > 0)) return finish(SolveStatus::InvertedStart, "a start tet has J <= 0");
+
+  Evaluation ev;
+  Eigen::SparseMatrix<double> H;
+  CholmodSolver chol;
+  Eigen::VectorXd d;
+  Eigen::MatrixXd X_new;
+  for (;; ++s.iterations) {
+    auto t = Clock::now();
+    evaluate(model, springs, floating, o, X, ev, H);
+    s.assemble_seconds += since(t);
+    s.energy = ev.energy;
+    s.elastic_energy = ev.elastic;
+    s.gradient_norm = ev.g.norm();
+    if (s.iterations == 0) s.initial_gradient_norm = s.gradient_norm;
+    const double relative = s.gradient_norm / std::max(s.initial_gradient_norm, 1e-300);
+    if (s.gradient_norm <= o.gradient_tolerance * s.initial_gradient_norm ||
+        s.gradient_norm <= o.absolute_gradient_tolerance)
+      return finish(SolveStatus::Converged, "relative gradient norm " + std::to_string(relative));
+    if (s.iterations >= o.max_iterations)
+      return finish(SolveStatus::MaxIterations,
+                    "no convergence in " + std::to_string(o.max_iterations) + " iterations");
+    if (s.iterations == 0) {
+      t = Clock::now();
+      chol.analyze(H);
+      s.analyze_seconds = since(t);
+    }
+    t = Clock::now();
+    const bool ok = chol.factorize(H);
+    s.factorize_seconds += since(t);
+    if (!ok) return finish(SolveStatus::FactorizationFailed, chol.message());
+    chol.solve(-ev.g, d);
+    const double slope = ev.g.dot(d);
+    // X is #V by 3 column-major; d is vertex-major: its transpose-view.
+    const Eigen::MatrixXd D = Eigen::Map<const Eigen::MatrixXd>(d.data(), 3, X.rows()).transpose();
+    if (line_search(model, springs, o, X, D, ev.energy, slope, s, X_new) == 0)
+      return finish(SolveStatus::LineSearchFailed,
+                    "no decrease along the Newton step after " +
+                        std::to_string(o.max_line_search) + " halvings");
+    X.swap(X_new);
+    s.min_J = model.min_jacobian(X);
+  }
+}
+
+}  // namespace hand::sim
