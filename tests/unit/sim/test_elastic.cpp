@@ -1,5 +1,6 @@
 // The paper's material per tet (lib/sim/elastic.cpp) and its assembly (lib/sim/assemble.cpp).
 #include <gtest/gtest.h>
+#include <tbb/task_arena.h>
 
 #include <Eigen/Dense>
 #include <cmath>
@@ -182,10 +183,10 @@ TEST(ElasticTet, PrecomputeRejectsDegenerateAndInvertedTets) {
 
 // A deformed box: the assembled energy, gradient and Hessian against a plain loop over tets.
 struct DeformedBox {
-  test::Box box = test::make_box(3, 2, 4, 1.0);
+  test::Box box;
   Eigen::VectorXd E, nu;
   Eigen::MatrixXd X;
-  DeformedBox() {
+  explicit DeformedBox(int nx = 3, int ny = 2, int nz = 4) : box(test::make_box(nx, ny, nz, 1.0)) {
     std::mt19937 rng(9);
     std::uniform_real_distribution<double> u(-0.15, 0.15);
     E = Eigen::VectorXd::LinSpaced(box.T.rows(), 6000, 12000);
@@ -229,16 +230,42 @@ TEST(ElasticAssembly, GradientAndHessianAreSumsOverTets) {
   EXPECT_GT(model.num_colors(), 1);
 }
 
+// A uniform stretch F = diag(s, 1, 1) of a box: no net force on interior vertices, and the
+// x = L face carries the analytic first Piola-Kirchhoff stress times its rest area,
+// P11 = s (2 mu + lambda) (s^2 - 1) / 2 + lambda (s - 1) (cof F = diag(1, s, s)).
+TEST(ElasticAssembly, UniformStretchGivesAnalyticStress) {
+  const test::Box box = test::make_box(3, 3, 3, 1.0);
+  const double E = 12000, nu = 0.45, s = 1.2;
+  const ElasticModel model(box.V, box.T, Eigen::VectorXd::Constant(box.T.rows(), E),
+                           Eigen::VectorXd::Constant(box.T.rows(), nu));
+  Eigen::MatrixXd X = box.V;
+  X.col(0) *= s;
+  Eigen::VectorXd g;
+  model.energy_gradient(X, g);
+  const Lame m = lame_from_young(E, nu);
+  const double P11 = s * (2 * m.mu + m.lambda) * (s * s - 1) / 2 + m.lambda * (s - 1);
+  double face = 0, interior = 0;
+  for (int k = 0; k <= 3; ++k)
+    for (int j = 0; j <= 3; ++j) {
+      face += g(3 * box.vertex(3, j, k));
+      for (int i = 1; i < 3; ++i)
+        if (j > 0 && j < 3 && k > 0 && k < 3)
+          interior = std::max(interior, g.segment<3>(3 * box.vertex(i, j, k)).norm());
+    }
+  EXPECT_NEAR(face, P11 * 9, 1e-12 * P11 * 9);
+  EXPECT_LT(interior, 1e-12 * P11);
+}
+
 TEST(ElasticAssembly, RefillIsDeterministic) {
-  const DeformedBox d;
+  const DeformedBox d(8, 8, 8);  // 3072 tets: colours of ~100 tets, several tasks each
   const ElasticModel model(d.box.V, d.box.T, d.E, d.nu);
   Eigen::VectorXd g1, g2;
   Eigen::SparseMatrix<double> H1, H2;
   model.energy_gradient_hessian(d.X, g1, H1, true);
   H2 = H1;
   model.energy_gradient_hessian(d.box.V, g2, H2, true);  // refill another state first
-  model.energy_gradient_hessian(d.X, g2, H2, true);
-  EXPECT_EQ(g1, g2);
+  tbb::task_arena(1).execute([&] { model.energy_gradient_hessian(d.X, g2, H2, true); });
+  EXPECT_EQ(g1, g2);  // one thread against all: the same bits
   ASSERT_EQ(H1.nonZeros(), H2.nonZeros());
   for (Eigen::Index k = 0; k < H1.nonZeros(); ++k) ASSERT_EQ(H1.valuePtr()[k], H2.valuePtr()[k]);
 }

@@ -220,6 +220,22 @@ TEST(SimStaticSolve, CollapseStopsAtInversionBarrier) {
   EXPECT_GT(bar.model.min_jacobian(X), 0);
 }
 
+// Without the projection a strongly compressed start has an indefinite Hessian: reported as
+// a status from CHOLMOD, not a crash.
+TEST(SimStaticSolve, IndefiniteHessianIsAStatus) {
+  Bar bar;
+  bar.compress_ends(0.6);
+  Eigen::MatrixXd X = bar.box.V;
+  X.col(2) *= 0.4;
+  for (Spring& s : bar.springs) s.target = X.row(s.vertex).transpose();
+  StaticSolveOptions o;
+  o.project_hessian = false;
+  const StaticSolveSummary s = static_solve(bar.model, bar.springs, o, X);
+  print("unprojected, 60% compressed start", s);
+  EXPECT_EQ(s.status, SolveStatus::FactorizationFailed) << s.message;
+  EXPECT_NE(s.message.find("not positive definite"), std::string::npos) << s.message;
+}
+
 TEST(SimStaticSolve, RestIsConvergedAtOnce) {
   Bar bar;
   bar.hold_ends([](Eigen::Vector3d p, bool) { return p; });
