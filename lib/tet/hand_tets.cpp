@@ -401,11 +401,11 @@ HandTets build_hand_tets(const HandTetInputs& in, const HandTetOptions& o) {
   r.seconds["tetgen"] = t.seconds();
 
   t.reset();
-  std::map<std::string, int> per_joint;
+  json per_joint = json::object();
   const std::vector<char> remove = joint_tets(r.mesh, r.inner, static_cast<int>(r.outer.V.rows()), S, o, &per_joint);
   std::vector<int> old_to_new;
   remove_tets(r.mesh, remove, old_to_new);
-  fig["joint_tets_removed"] = per_joint;
+  fig["joint_tets"] = per_joint;
   r.seconds["joint_tets"] = t.seconds();
 
   t.reset();

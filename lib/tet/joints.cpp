@@ -37,6 +37,7 @@ struct BoneFaces {
     const mesh::ClosestPoint c = query->closest(p);
     return {faces[c.face], c.distance};
   }
+  Eigen::Vector3d nearest_point(const Eigen::Vector3d& p) const { return query->closest(p).point; }
 };
 
 // The facing articular triangles of a joint: the child's within `reach` of the parent with
@@ -57,8 +58,53 @@ void articular_faces(const TriMesh& inner, const BoneFaces& parent, const BoneFa
 
 }  // namespace
 
+namespace {
+
+// Whether p lies in tet t (barycentric coordinates all >= 0).
+bool in_tet(const TetMesh& m, Eigen::Index t, const Eigen::Vector3d& p) {
+  const Eigen::Vector3d a = m.V.row(m.T(t, 0));
+  Eigen::Matrix3d M;
+  M << m.V.row(m.T(t, 1)).transpose() - a, m.V.row(m.T(t, 2)).transpose() - a, m.V.row(m.T(t, 3)).transpose() - a;
+  const Eigen::Vector3d l = M.partialPivLu().solve(p - a);
+  return l.minCoeff() >= -1e-9 && l.sum() <= 1 + 1e-9;
+}
+
+// Midpoints between the child's articular faces and the parent: the middle of the gap.
+std::vector<Eigen::Vector3d> gap_points(const TriMesh& inner, const BoneFaces& parent, const std::vector<int>& sc) {
+  std::vector<Eigen::Vector3d> out;
+  for (int f : sc) {
+    const Eigen::Vector3d c = face_centroid(inner, f);
+    out.push_back(0.5 * (c + parent.nearest_point(c)));
+  }
+  return out;
+}
+
+// How many of the points some kept tet near them contains.
+int covered(const TetMesh& m, const Eigen::MatrixXd& C, const std::vector<char>& remove,
+            const std::vector<Eigen::Vector3d>& pts) {
+  if (pts.empty()) return 0;
+  Eigen::Vector3d lo = pts[0], hi = pts[0];
+  for (const auto& p : pts) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
+  lo.array() -= 5.0;
+  hi.array() += 5.0;
+  std::vector<Eigen::Index> near;
+  for (Eigen::Index t = 0; t < C.rows(); ++t)
+    if (!remove[t] && (C.row(t).transpose().array() >= lo.array()).all() && (C.row(t).transpose().array() <= hi.array()).all())
+      near.push_back(t);
+  int n = 0;
+  for (const auto& p : pts)
+    for (Eigen::Index t : near)
+      if (in_tet(m, t, p)) {
+        ++n;
+        break;
+      }
+  return n;
+}
+
+}  // namespace
+
 std::vector<char> joint_tets(const TetMesh& mesh, const TriMesh& inner, int inner_offset, const rig::Skeleton& S,
-                             const HandTetOptions& o, std::map<std::string, int>* per_joint) {
+                             const HandTetOptions& o, nlohmann::json* figures) {
   const Eigen::Index nt = mesh.T.rows();
   Eigen::MatrixXd C(nt, 3);
   for (Eigen::Index t = 0; t < nt; ++t)
@@ -72,9 +118,11 @@ std::vector<char> joint_tets(const TetMesh& mesh, const TriMesh& inner, int inne
   for (const auto& j : S.joints) {
     const BoneFaces parent(inner, j.parent), child(inner, j.child);
     int removed = 0;
+    std::vector<Eigen::Vector3d> gaps;
     if (parent.query && child.query) {
       std::vector<int> sc, sp;
       articular_faces(inner, parent, child, o, sc, sp);
+      gaps = gap_points(inner, parent, sc);
       std::vector<int> corners;
       for (const auto* list : {&sc, &sp})
         for (int f : *list)
@@ -107,7 +155,10 @@ std::vector<char> joint_tets(const TetMesh& mesh, const TriMesh& inner, int inne
         ++removed;
       }
     }
-    if (per_joint) (*per_joint)[j.name] = removed;
+    if (figures)
+      (*figures)[j.name] = {{"removed", removed},
+                            {"gap_samples", gaps.size()},
+                            {"gap_samples_in_tets", covered(mesh, C, remove, gaps)}};
   }
   return remove;
 }

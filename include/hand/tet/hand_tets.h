@@ -122,10 +122,11 @@ std::vector<Eigen::Vector3d> dorsal_directions(const std::vector<TriMesh>& bones
 /// triangles (the paper's Fig. 12), and tets that bridge the joint: all four corners on the
 /// two bones' inner surfaces, both bones touched. Mesh vertex inner_offset + k is inner
 /// vertex k (TetGen keeps the complex's vertices first). Returns per tet true = remove;
-/// `per_joint` counts.
+/// `figures` per joint: tets removed, and of the midpoints between the child's articular
+/// faces and the parent (the middle of the gap) how many a kept tet still contains.
 std::vector<char> joint_tets(const TetMesh& mesh, const TriMesh& inner, int inner_offset,
                              const rig::Skeleton& skeleton, const HandTetOptions& options,
-                             std::map<std::string, int>* per_joint);
+                             nlohmann::json* figures);
 
 /// The swept articular region U: per inner-surface vertex, true when a parent triangle it
 /// belongs to (a corner or its centroid) comes within articular_mm of the child's inner-

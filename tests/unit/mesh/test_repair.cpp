@@ -3,6 +3,7 @@
 #include "hand/core/error.h"
 #include "hand/mesh/implicit_mesh.h"
 #include "hand/mesh/mesh_stats.h"
+#include "hand/mesh/remesh.h"
 #include "hand/mesh/repair.h"
 
 using namespace hand;
@@ -65,4 +66,19 @@ TEST(Repair, HolesLongerThanTheLimitAreLeftAndReported) {
   // The border zigzags along the removed faces: measured 45.7 mm against the circle's 37.7.
   EXPECT_GT(s.largest_hole_left_mm, 2 * M_PI * 6);
   EXPECT_LT(s.largest_hole_left_mm, 1.5 * 2 * M_PI * 6);
+}
+
+TEST(Remesh, LargeInputsAreSimplifiedFirst) {
+  const TriMesh s = sphere(Eigen::Vector3d::Zero(), 10, 0.4);  // about 13k faces
+  mesh::RemeshOptions o;
+  o.max_input_faces = 3000;
+  o.coarse_mm = 2.0;
+  mesh::RemeshSummary sum;
+  const TriMesh r = mesh::remesh_regions(s, o, &sum);
+  EXPECT_GT(sum.input_faces, 3000);
+  EXPECT_LE(sum.simplified_faces, 3000);
+  const mesh::MeshStats st = mesh::mesh_stats(r.V, r.F);
+  EXPECT_TRUE(st.closed && st.manifold && st.oriented);
+  EXPECT_NEAR(st.volume, 4.0 / 3 * M_PI * 1000, 0.03 * 4.0 / 3 * M_PI * 1000);
+  EXPECT_NEAR(st.mean_edge, 2.0, 0.4);
 }

@@ -74,7 +74,10 @@ TEST(HandTets, RemeshedSkinIsFineOnTheCreaseAndCoarseElsewhere) {
 
 TEST(HandTets, NoTetIsLeftInTheJointGap) {
   const tet::HandTets& r = finger();
-  EXPECT_GT(r.figures["joint_tets_removed"]["mp"].get<int>(), 0);
+  const auto& mp = r.figures["joint_tets"]["mp"];
+  EXPECT_GT(mp["removed"].get<int>(), 0);
+  EXPECT_GT(mp["gap_samples"].get<int>(), 5);
+  EXPECT_EQ(mp["gap_samples_in_tets"].get<int>(), 0);
   // Points in the 1 mm gap between the meta head (y = 3) and the prox base (y = 4).
   // Off the axis the capsules' ends diverge and the facing surfaces (normals within 45 degrees of
   // opposite) end: there the hull, as in the paper, leaves the rim of the gap.
