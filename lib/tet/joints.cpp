@@ -69,19 +69,25 @@ bool in_tet(const TetMesh& m, Eigen::Index t, const Eigen::Vector3d& p) {
   return l.minCoeff() >= -1e-9 && l.sum() <= 1 + 1e-9;
 }
 
-// Midpoints between the child's articular faces and the parent: the middle of the gap.
-std::vector<Eigen::Vector3d> gap_points(const TriMesh& inner, const BoneFaces& parent, const std::vector<int>& sc) {
+// Midpoints between points of the child's articular faces and the parent: the middle of the
+// gap. The points: each face's centroid and corners, or (edges) its edge midpoints.
+std::vector<Eigen::Vector3d> gap_points(const TriMesh& inner, const BoneFaces& parent, const std::vector<int>& sc,
+                                        bool edges) {
   std::vector<Eigen::Vector3d> out;
   for (int f : sc) {
-    const Eigen::Vector3d c = face_centroid(inner, f);
-    out.push_back(0.5 * (c + parent.nearest_point(c)));
+    const Eigen::Vector3d a = inner.V.row(inner.F(f, 0)), b = inner.V.row(inner.F(f, 1)), c = inner.V.row(inner.F(f, 2));
+    const std::vector<Eigen::Vector3d> on =
+        edges ? std::vector<Eigen::Vector3d>{(a + b) / 2, (b + c) / 2, (c + a) / 2}
+              : std::vector<Eigen::Vector3d>{(a + b + c) / 3, a, b, c};
+    for (const Eigen::Vector3d& p : on) out.push_back(0.5 * (p + parent.nearest_point(p)));
   }
   return out;
 }
 
-// How many of the points some kept tet near them contains.
-int covered(const TetMesh& m, const Eigen::MatrixXd& C, const std::vector<char>& remove,
-            const std::vector<Eigen::Vector3d>& pts) {
+// How many of the points some kept tet near them contains; with `take`, those tets are
+// marked for removal.
+int covered(const TetMesh& m, const Eigen::MatrixXd& C, std::vector<char>& remove,
+            const std::vector<Eigen::Vector3d>& pts, bool take = false) {
   if (pts.empty()) return 0;
   Eigen::Vector3d lo = pts[0], hi = pts[0];
   for (const auto& p : pts) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
@@ -94,8 +100,9 @@ int covered(const TetMesh& m, const Eigen::MatrixXd& C, const std::vector<char>&
   int n = 0;
   for (const auto& p : pts)
     for (Eigen::Index t : near)
-      if (in_tet(m, t, p)) {
+      if (!remove[t] && in_tet(m, t, p)) {
         ++n;
+        if (take) remove[t] = 1;
         break;
       }
   return n;
@@ -122,7 +129,9 @@ std::vector<char> joint_tets(const TetMesh& mesh, const TriMesh& inner, int inne
     if (parent.query && child.query) {
       std::vector<int> sc, sp;
       articular_faces(inner, parent, child, o, sc, sp);
-      gaps = gap_points(inner, parent, sc);
+      gaps = gap_points(inner, parent, sc, true);  // for the figure: not the ones removed by
+      // Tets straddling the hull that still hold the middle of the gap at a face's centre or corners.
+      removed += covered(mesh, C, remove, gap_points(inner, parent, sc, false), true);
       std::vector<int> corners;
       for (const auto* list : {&sc, &sp})
         for (int f : *list)

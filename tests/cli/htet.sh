@@ -23,7 +23,9 @@ assert not f["constraints"]["bones_without"], f["constraints"]["bones_without"]
 g = sum(j["gap_samples"] for j in f["joint_tets"].values())
 c = sum(j["gap_samples_in_tets"] for j in f["joint_tets"].values())
 print(f"joint gaps: {c} of {g} mid-gap samples still inside a tet")
-assert g > 100 and c <= 100000
+# measured on the fixture: 12 of 447 (the rim of the articular regions, where the facing
+# surfaces end)
+assert g > 300 and c <= 18
 a = f["auto_creases_vs_input"]
 print(f"automatic creases: {a['input_share_found']:.3f} of the phantom's crease area found, "
       f"{a['auto_share_in_input']:.3f} of theirs inside it")

@@ -119,11 +119,13 @@ std::vector<Eigen::Vector3d> dorsal_directions(const std::vector<TriMesh>& bones
                                                const rig::Rig& rig);
 
 /// Tets whose centroid lies inside the convex hull of each joint's facing articular
-/// triangles (the paper's Fig. 12), and tets that bridge the joint: all four corners on the
-/// two bones' inner surfaces, both bones touched. Mesh vertex inner_offset + k is inner
+/// triangles (the paper's Fig. 12), tets that bridge the joint (all four corners on the two
+/// bones' inner surfaces, both bones touched), and tets that contain the midpoint between an
+/// articular face's centroid or corner and the parent. Mesh vertex inner_offset + k is inner
 /// vertex k (TetGen keeps the complex's vertices first). Returns per tet true = remove;
-/// `figures` per joint: tets removed, and of the midpoints between the child's articular
-/// faces and the parent (the middle of the gap) how many a kept tet still contains.
+/// `figures` per joint: tets removed, and of the midpoints between the edge midpoints of the
+/// child's articular faces and the parent (the middle of the gap; other samples than those
+/// the removal used) how many a kept tet still contains.
 std::vector<char> joint_tets(const TetMesh& mesh, const TriMesh& inner, int inner_offset,
                              const rig::Skeleton& skeleton, const HandTetOptions& options,
                              nlohmann::json* figures);
