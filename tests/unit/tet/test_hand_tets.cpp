@@ -146,14 +146,3 @@ TEST(HandTets, BoneOutsideTheSkinIsBadInput) {
   EXPECT_THROW(tet::build_hand_tets(in, tet::HandTetOptions()), Error);
 }
 
-// Writes the finger's inputs for running htet by hand: --gtest_also_run_disabled_tests.
-TEST(HandTets, DISABLED_DumpFingerInputs) {
-  const auto in = test::finger_inputs();
-  const std::string dir = "/tmp/finger";
-  std::filesystem::create_directories(dir + "/bones");
-  io::write_mesh(dir + "/skin.obj", in.skin.V, in.skin.F);
-  for (std::size_t b = 0; b < in.bones.size(); ++b)
-    io::write_mesh(dir + "/bones/" + in.skeleton.bones[b].name + ".obj", in.bones[b].V, in.bones[b].F);
-  rig::save_rig(dir + "/rig.json", in.rig);
-  rig::save_skeleton(dir + "/skeleton.json", in.skeleton);
-}
