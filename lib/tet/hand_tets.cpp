@@ -36,7 +36,7 @@ using nlohmann::json;
 
 
 
-void require_closed(const TriMesh& m, const std::string& what) {
+void require_closed(const TriMesh& m, const std::string& what, bool one_component) {
   const mesh::MeshStats s = mesh::mesh_stats(m.V, m.F);
   if (!s.closed || !s.manifold || !s.oriented)
     throw Error(what, std::string(!s.closed ? "not closed (" + std::to_string(s.boundary_edges) + " boundary edges)"
@@ -44,7 +44,7 @@ void require_closed(const TriMesh& m, const std::string& what) {
                                                       " non-manifold edges)"
                                                 : "not consistently oriented") +
                           "; it cannot bound the soft tissue");
-  if (s.components != 1 && what.find("bone") == std::string::npos)
+  if (one_component && s.components != 1)
     throw Error(what, std::to_string(s.components) + " components; the skin must be one closed surface");
 }
 
@@ -98,7 +98,7 @@ void align_to_scan(const HandTetInputs& in, TriMesh& skin, json& fig) {
 // Checks the inputs: meshes valid and closed, every bone with a rig joint or a parent, the
 // rig matching the skeleton, every bone inside the skin.
 void check_inputs(const HandTetInputs& in, const TriMesh& skin_mesh, const mesh::MeshQuery& skin) {
-  require_closed(skin_mesh, in.skin_path);
+  require_closed(skin_mesh, in.skin_path, true);
   const rig::Skeleton& S = in.skeleton;
   if (in.bones.size() != S.bones.size()) throw Error(in.bones_dir, "bone list does not match the skeleton");
   int present = 0;
@@ -108,7 +108,7 @@ void check_inputs(const HandTetInputs& in, const TriMesh& skin_mesh, const mesh:
     ++present;
     const std::string what = in.bones_dir + "/" + S.bones[b].name + ".obj";
     io::validate_mesh(m.V, m.F, what);
-    require_closed(m, what);
+    require_closed(m, what, false);
     const int j = S.joint_of_child(static_cast<int>(b));
     if (j >= 0 && in.rig.joint_index(S.joints[j].name) < 0)
       throw Error(in.rig_path, "no joint '" + S.joints[j].name + "' for bone '" + S.bones[b].name + "'");
