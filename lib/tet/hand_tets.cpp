@@ -144,6 +144,25 @@ Eigen::VectorXi crease_input(const HandTetInputs& in, const TriMesh& skin, const
   return o.auto_creases ? automatic : skin.face_labels;
 }
 
+// The skin remeshed by regions; checked closed, manifold, oriented; figures.
+TriMesh outer_surface(const TriMesh& skin, const HandTetOptions& o, json& fig) {
+  mesh::RemeshSummary rs;
+  TriMesh outer = mesh::remesh_regions(skin, o.skin, &rs);
+  Eigen::VectorXd dist;
+  mesh::point_mesh_distances(skin.V, skin.F, outer.V, dist);
+  const mesh::MeshStats os = mesh::mesh_stats(outer.V, outer.F);
+  if (!os.closed || !os.manifold || !os.oriented)
+    throw QualityError("the remeshed skin is not a closed oriented manifold (" + std::to_string(os.boundary_edges) +
+                       " boundary, " + std::to_string(os.nonmanifold_edges) + " non-manifold edges)");
+  fig["outer"] = {{"input_faces", rs.input_faces},         {"faces", rs.output_faces},
+                  {"vertices", rs.output_vertices},        {"stages", rs.stages}, {"repaired_faces", rs.repaired_faces},
+                  {"min_angle_deg", rs.min_angle_deg},     {"mean_edge_crease_mm", rs.mean_edge_fine},
+                  {"mean_edge_other_mm", rs.mean_edge_coarse}, {"distance_to_input_mean_mm", dist.mean()},
+                  {"distance_to_input_max_mm", dist.maxCoeff()},
+                  {"closed_manifold_oriented", true}};
+  return outer;
+}
+
 // Remeshed bones, welded where they overlap; face labels = bone index.
 TriMesh inner_surface(const HandTetInputs& in, const HandTetOptions& o, json& fig) {
   const rig::Skeleton& S = in.skeleton;
@@ -195,7 +214,15 @@ void check_complex(const TriMesh& outer, const TriMesh& inner, const HandTetInpu
   F.resize(outer.F.rows() + inner.F.rows(), 3);
   F << outer.F, (inner.F.array() + static_cast<int>(no)).matrix();
   const auto pairs = mesh::self_intersecting_pairs(V, F, 20);
-  if (pairs.empty()) return;
+  if (pairs.empty()) {
+    // No crossing: then a bone is either wholly inside the skin or wholly outside.
+    const mesh::MeshQuery skin(outer.V, outer.F, "remeshed skin");
+    for (Eigen::Index f = 0; f < inner.F.rows(); ++f)
+      if (!skin.inside(inner.V.row(inner.F(f, 0)).transpose()))
+        throw Error(in.bones_dir, "bone '" + in.skeleton.bones[inner.face_labels[f]].name +
+                                      "': the remeshed bone lies outside the remeshed skin");
+    return;
+  }
   const Eigen::Index nf = outer.F.rows();
   auto name = [&](int f) {
     return f < nf ? "skin face " + std::to_string(f)
@@ -361,20 +388,7 @@ HandTets build_hand_tets(const HandTetInputs& in, const HandTetOptions& o) {
   r.seconds["creases"] = t.seconds();
 
   t.reset();
-  mesh::RemeshSummary rs;
-  r.outer = mesh::remesh_regions(skin, o.skin, &rs);
-  Eigen::VectorXd dist;
-  mesh::point_mesh_distances(skin.V, skin.F, r.outer.V, dist);
-  const mesh::MeshStats os = mesh::mesh_stats(r.outer.V, r.outer.F);
-  if (!os.closed || !os.manifold || !os.oriented)
-    throw QualityError("the remeshed skin is not a closed oriented manifold (" + std::to_string(os.boundary_edges) +
-                       " boundary, " + std::to_string(os.nonmanifold_edges) + " non-manifold edges)");
-  fig["outer"] = {{"input_faces", rs.input_faces},         {"faces", rs.output_faces},
-                  {"vertices", rs.output_vertices},        {"stages", rs.stages}, {"repaired_faces", rs.repaired_faces},
-                  {"min_angle_deg", rs.min_angle_deg},     {"mean_edge_crease_mm", rs.mean_edge_fine},
-                  {"mean_edge_other_mm", rs.mean_edge_coarse}, {"distance_to_input_mean_mm", dist.mean()},
-                  {"distance_to_input_max_mm", dist.maxCoeff()},
-                  {"closed_manifold_oriented", true}};
+  r.outer = outer_surface(skin, o, fig);
   r.seconds["remesh_skin"] = t.seconds();
 
   t.reset();
@@ -385,11 +399,6 @@ HandTets build_hand_tets(const HandTetInputs& in, const HandTetOptions& o) {
   Eigen::MatrixXd V;
   Eigen::MatrixXi F;
   check_complex(r.outer, r.inner, in, V, F);
-  const mesh::MeshQuery outer_query(r.outer.V, r.outer.F, "remeshed skin");
-  for (Eigen::Index v = 0; v < r.inner.V.rows(); ++v)
-    if (!outer_query.inside(r.inner.V.row(v).transpose()))
-      throw Error(in.bones_dir, "bone '" + S.bones[r.inner.face_labels[0]].name +
-                                    "': the remeshed bones reach outside the remeshed skin");
   r.seconds["check_surfaces"] = t.seconds();
 
   t.reset();
