@@ -25,10 +25,11 @@ std::vector<int> distal_phalanges(const rig::Skeleton& S) {
 }
 
 // Skin vertices over the distal half of each distal phalanx, on its dorsal side: the nails.
-std::vector<int> find_nails(const HandTets& r, const HandTetInputs& in, const mesh::MeshQuery& inner,
+std::vector<int> find_nails(const HandTets& r, const HandTetInputs& in, const InnerSurface& surface,
                             std::vector<int>& nail_bone) {
   const rig::Skeleton& S = in.skeleton;
-  const std::vector<Eigen::Vector3d> dorsal = dorsal_directions(in.bones, S, in.rig);
+  const mesh::MeshQuery& inner = surface.query;
+  const std::vector<Eigen::Vector3d>& dorsal = surface.dorsal;
   nail_bone.assign(r.outer.V.rows(), -1);
   std::vector<int> nails;
   for (int b : distal_phalanges(S)) {
@@ -54,10 +55,11 @@ std::vector<int> find_nails(const HandTets& r, const HandTetInputs& in, const me
 
 }  // namespace
 
-void attach_constraints(HandTets& r, const HandTetInputs& in, const HandTetOptions& o, const std::vector<char>& in_u,
-                        const std::vector<int>& old_to_new, const Eigen::VectorXi& outer_kind) {
+void attach_constraints(HandTets& r, const HandTetInputs& in, const HandTetOptions& o, const InnerSurface& surface,
+                        const std::vector<char>& in_u, const std::vector<int>& old_to_new,
+                        const Eigen::VectorXi& outer_kind) {
   const Eigen::Index no = r.outer.V.rows(), ni = r.inner.V.rows();
-  const mesh::MeshQuery inner(r.inner.V, r.inner.F, "inner surface");
+  const mesh::MeshQuery& inner = surface.query;
   Eigen::MatrixXd constrained = Eigen::MatrixXd::Zero(r.mesh.V.rows(), 1);
   // Inner-surface vertices (the complex's) and any other tet vertex within attach_mm.
   std::vector<int> surface_of(r.mesh.V.rows(), -1);
@@ -97,7 +99,7 @@ void attach_constraints(HandTets& r, const HandTetInputs& in, const HandTetOptio
         nails.push_back(v);
       }
     }
-  if (!labelled) nails = find_nails(r, in, inner, nail_bone);
+  if (!labelled) nails = find_nails(r, in, surface, nail_bone);
   for (int v : nails) {
     Constraint c;
     c.vertex = old_to_new[v];
@@ -114,9 +116,9 @@ void attach_constraints(HandTets& r, const HandTetInputs& in, const HandTetOptio
   r.mesh.point_data["constrained"] = {constrained, true};
 }
 
-void assign_materials(HandTets& r, const HandTetInputs& in, const HandTetOptions& o) {
+void assign_materials(HandTets& r, const HandTetInputs& in, const HandTetOptions& o, const InnerSurface& surface) {
   const rig::Skeleton& S = in.skeleton;
-  const mesh::MeshQuery inner(r.inner.V, r.inner.F, "inner surface");
+  const mesh::MeshQuery& inner = surface.query;
   std::vector<int> crease_faces;
   for (Eigen::Index f = 0; f < r.outer.F.rows(); ++f)
     if (r.outer.face_labels[f] > 0 && r.outer.face_labels[f] < 1000) crease_faces.push_back(static_cast<int>(f));
@@ -126,7 +128,7 @@ void assign_materials(HandTets& r, const HandTetInputs& in, const HandTetOptions
     for (std::size_t i = 0; i < crease_faces.size(); ++i) F.row(i) = r.outer.F.row(crease_faces[i]);
     crease = std::make_unique<mesh::MeshQuery>(r.outer.V, F, "crease faces");
   }
-  const std::vector<Eigen::Vector3d> dorsal = dorsal_directions(in.bones, S, in.rig);
+  const std::vector<Eigen::Vector3d>& dorsal = surface.dorsal;
   const auto& table = o.materials.regions;
   const std::string palmar = table.count("palmar") ? "palmar" : "default";
   const Eigen::Index nt = r.mesh.T.rows();
@@ -172,20 +174,13 @@ void assign_materials(HandTets& r, const HandTetInputs& in, const HandTetOptions
 
 void summarise(HandTets& r, const rig::Skeleton& S) {
   const TetStats st = tet_stats(r.mesh.V, r.mesh.T);
-  int below5 = 0, below10 = 0;
-  for (Eigen::Index t = 0; t < r.mesh.T.rows(); ++t) {
-    const double d = min_dihedral_angle(r.mesh.V.row(r.mesh.T(t, 0)), r.mesh.V.row(r.mesh.T(t, 1)),
-                                        r.mesh.V.row(r.mesh.T(t, 2)), r.mesh.V.row(r.mesh.T(t, 3)));
-    below5 += d < 5;
-    below10 += d < 10;
-  }
   r.figures["tets"] = st.tets;
   r.figures["vertices"] = st.vertices;
   r.figures["quality"] = {{"min_dihedral_deg", st.min_dihedral_deg}, {"max_radius_edge", st.max_radius_edge},
                           {"min_radius_ratio", st.min_radius_ratio}, {"mean_radius_ratio", st.mean_radius_ratio},
                           {"inverted", st.inverted},                 {"degenerate", st.degenerate},
-                          {"volume_mm3", st.volume},                 {"tets_below_5deg", below5},
-                          {"tets_below_10deg", below10}};
+                          {"volume_mm3", st.volume},                 {"tets_below_5deg", st.dihedral_below_5deg},
+                          {"tets_below_10deg", st.dihedral_below_10deg}};
   json per_bone = json::object(), nails = json::object();
   for (const Constraint& c : r.constraints) {
     json& j = c.nail ? nails : per_bone;

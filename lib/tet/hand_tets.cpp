@@ -428,11 +428,12 @@ HandTets build_hand_tets(const HandTetInputs& in, const HandTetOptions& o) {
   r.outer.face_labels = label_creases(r.outer, S, in.rig);
   for (Eigen::Index f = 0; f < outer_kind.size(); ++f)
     if (outer_kind[f] == kInputNail) r.outer.face_labels[f] = 0;
-  detail::attach_constraints(r, in, o, in_u, old_to_new, outer_kind);
+  const detail::InnerSurface surface(r.inner, in);
+  detail::attach_constraints(r, in, o, surface, in_u, old_to_new, outer_kind);
   r.seconds["constraints"] = t.seconds();
 
   t.reset();
-  detail::assign_materials(r, in, o);
+  detail::assign_materials(r, in, o, surface);
   r.seconds["materials"] = t.seconds();
 
   detail::summarise(r, S);

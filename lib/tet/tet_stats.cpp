@@ -90,7 +90,10 @@ TetStats tet_stats(const Eigen::MatrixXd& V, const Eigen::MatrixXi& T) {
     if (vol < 0) ++s.inverted;
     if (std::abs(vol) <= 1e-9 * longest * longest * longest) ++s.degenerate;
     double q = radius_ratio(p[0], p[1], p[2], p[3]);
-    s.min_dihedral_deg = std::min(s.min_dihedral_deg, min_dihedral_angle(p[0], p[1], p[2], p[3]));
+    const double dihedral = min_dihedral_angle(p[0], p[1], p[2], p[3]);
+    s.min_dihedral_deg = std::min(s.min_dihedral_deg, dihedral);
+    s.dihedral_below_5deg += dihedral < 5;
+    s.dihedral_below_10deg += dihedral < 10;
     s.max_radius_edge = std::max(s.max_radius_edge, radius_edge_ratio(p[0], p[1], p[2], p[3]));
     quality_sum += q;
     if (q < s.min_radius_ratio || s.worst_tet < 0) {

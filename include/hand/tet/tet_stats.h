@@ -33,6 +33,7 @@ struct TetStats {
   int worst_tet = -1;       ///< index of the tet with the smallest radius ratio
   double min_dihedral_deg = 0;  ///< smallest dihedral angle of any tet
   double max_radius_edge = 0;   ///< largest circumradius / shortest edge
+  int dihedral_below_5deg = 0, dihedral_below_10deg = 0;  ///< tets whose smallest dihedral is under
   Eigen::Vector3d lo = Eigen::Vector3d::Zero(), hi = Eigen::Vector3d::Zero();
 };
 
