@@ -3,6 +3,7 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include "hand/core/error.h"
@@ -88,14 +89,34 @@ Kinematics kinematics(const Eigen::Matrix<double, 3, 4>& x, const TetRest& r) {
   return k;
 }
 
+// The volume term v(J) = lambda/2 (J - 1)^2 + b(J) and its first two derivatives. b is the
+// collapse barrier (volume_barrier): without it StVK's energy stays finite as a tet is
+// flattened, and a strongly compressed crease collapses to J = 0, where the line search
+// cannot move any more.
+struct Volume {
+  double v, d1, d2;
+};
+Volume volume_term(double J, const Lame& m) {
+  Volume t{0.5 * m.lambda * (J - 1) * (J - 1), m.lambda * (J - 1), m.lambda};
+  const double j0 = kBarrierJ, kappa = m.lambda;
+  if (J < j0 && J > 0) {
+    const double d = J - j0, l = std::log(J / j0);
+    t.v += -kappa * d * d * l;
+    t.d1 += -kappa * (2 * d * l + d * d / J);
+    t.d2 += -kappa * (2 * l + 4 * d / J - d * d / (J * J));
+  } else if (J <= 0) {
+    t.v = std::numeric_limits<double>::infinity();
+  }
+  return t;
+}
+
 double density(const Kinematics& k, const Lame& m) {
-  return m.mu * k.E.squaredNorm() + 0.5 * m.lambda * k.trE * k.trE +
-         0.5 * m.lambda * (k.J - 1) * (k.J - 1);
+  return m.mu * k.E.squaredNorm() + 0.5 * m.lambda * k.trE * k.trE + volume_term(k.J, m).v;
 }
 
 // g = V0 P Dm^-T for x1..x3, g0 = -(g1 + g2 + g3).
 void gradient(const Kinematics& k, const TetRest& r, Eigen::Matrix<double, 12, 1>& g) {
-  const Eigen::Matrix3d P = k.F * k.S + r.lame.lambda * (k.J - 1) * k.cof;
+  const Eigen::Matrix3d P = k.F * k.S + volume_term(k.J, r.lame).d1 * k.cof;
   const Eigen::Matrix3d G = r.volume * P * r.Dm_inv.transpose();
   g.segment<3>(0) = -G.rowwise().sum();
   for (int a = 0; a < 3; ++a) g.segment<3>(3 * (a + 1)) = G.col(a);
@@ -106,6 +127,7 @@ void gradient(const Kinematics& k, const TetRest& r, Eigen::Matrix<double, 12, 1
 Eigen::Matrix<double, 9, 9> stress_derivative(const Kinematics& k, const Lame& m) {
   Eigen::Matrix<double, 9, 9> A;
   const Eigen::Matrix3d& F = k.F;
+  const Volume vol = volume_term(k.J, m);
   for (int j = 0; j < 3; ++j)
     for (int i = 0; i < 3; ++i) {
       Eigen::Matrix3d dF = Eigen::Matrix3d::Zero();
@@ -117,7 +139,7 @@ Eigen::Matrix<double, 9, 9> stress_derivative(const Kinematics& k, const Lame& m
       dcof.col(2) = dF.col(0).cross(F.col(1)) + F.col(0).cross(dF.col(1));
       const Eigen::Matrix3d dP =
           dF * k.S + F * (2 * m.mu * dE + m.lambda * dE.trace() * Eigen::Matrix3d::Identity()) +
-          m.lambda * k.cof(i, j) * k.cof + m.lambda * (k.J - 1) * dcof;
+          vol.d2 * k.cof(i, j) * k.cof + vol.d1 * dcof;
       A.col(3 * j + i) = Eigen::Map<const Eigen::Matrix<double, 9, 1>>(dP.data());
     }
   return 0.5 * (A + A.transpose());  // symmetric up to rounding; make it exact

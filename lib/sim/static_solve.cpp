@@ -6,6 +6,8 @@
 #include <string>
 
 #include "hand/core/error.h"
+#include "hand/core/format.h"
+#include "hand/core/log.h"
 #include "hand/sim/cholmod_solver.h"
 
 namespace hand::sim {
@@ -48,17 +50,44 @@ struct Evaluation {
   Eigen::VectorXd g;
 };
 
-void add_springs(const Eigen::MatrixXd& X, const std::vector<Spring>& springs, Evaluation& ev) {
+double penalty_energy(const Eigen::MatrixXd& X, const std::vector<PlanePenalty>& penalties) {
+  double e = 0;
+  for (const PlanePenalty& c : penalties) {
+    const double d = penetration(c, X.row(c.vertex).transpose());
+    e += 0.5 * c.stiffness * d * d;
+  }
+  return e;
+}
+
+void add_springs(const Eigen::MatrixXd& X, const std::vector<Spring>& springs,
+                 const std::vector<PlanePenalty>& penalties, Evaluation& ev) {
   for (const Spring& s : springs)
     ev.g.segment<3>(3 * s.vertex) += s.stiffness * (X.row(s.vertex).transpose() - s.target);
-  ev.energy = ev.elastic + spring_energy(X, springs);
+  for (const PlanePenalty& c : penalties)
+    ev.g.segment<3>(3 * c.vertex) -= c.stiffness * penetration(c, X.row(c.vertex).transpose()) * c.normal;
+  ev.energy = ev.elastic + spring_energy(X, springs) + penalty_energy(X, penalties);
+}
+
+// k n n^T on the vertex's 3 by 3 diagonal block (upper triangle) of an active penalty.
+void add_penalty_hessian(const ElasticModel& model, const Eigen::MatrixXd& X,
+                         const std::vector<PlanePenalty>& penalties, Eigen::SparseMatrix<double>& H) {
+  for (const PlanePenalty& c : penalties) {
+    if (penetration(c, X.row(c.vertex).transpose()) <= 0) continue;
+    const Eigen::Matrix3d K = c.stiffness * c.normal * c.normal.transpose();
+    for (int a = 0; a < 3; ++a) {
+      H.valuePtr()[model.diagonal_position(3 * c.vertex + a)] += K(a, a);
+      for (int b = a + 1; b < 3; ++b) H.coeffRef(3 * c.vertex + a, 3 * c.vertex + b) += K(a, b);
+    }
+  }
 }
 
 void evaluate(const ElasticModel& model, const std::vector<Spring>& springs,
-              const std::vector<int>& floating, const StaticSolveOptions& o,
-              const Eigen::MatrixXd& X, Evaluation& ev, Eigen::SparseMatrix<double>& H) {
+              const std::vector<PlanePenalty>& penalties, const std::vector<int>& floating,
+              const StaticSolveOptions& o, const Eigen::MatrixXd& X, Evaluation& ev,
+              Eigen::SparseMatrix<double>& H) {
   ev.elastic = model.energy_gradient_hessian(X, ev.g, H, o.project_hessian);
-  add_springs(X, springs, ev);
+  add_springs(X, springs, penalties, ev);
+  add_penalty_hessian(model, X, penalties, H);
   double* values = H.valuePtr();
   for (const Spring& s : springs)
     for (int k = 0; k < 3; ++k) values[model.diagonal_position(3 * s.vertex + k)] += s.stiffness;
@@ -66,14 +95,14 @@ void evaluate(const ElasticModel& model, const std::vector<Spring>& springs,
 }
 
 double total_energy(const ElasticModel& model, const std::vector<Spring>& springs,
-                    const Eigen::MatrixXd& X) {
-  return model.energy(X) + spring_energy(X, springs);
+                    const std::vector<PlanePenalty>& penalties, const Eigen::MatrixXd& X) {
+  return model.energy(X) + spring_energy(X, springs) + penalty_energy(X, penalties);
 }
 
 // Backtracking from the full Newton step: halve while a tet inverts or the energy does not
 // decrease enough. Returns the step length, 0 when none was found.
 double line_search(const ElasticModel& model, const std::vector<Spring>& springs,
-                   const StaticSolveOptions& o, const Eigen::MatrixXd& X,
+                   const std::vector<PlanePenalty>& penalties, const StaticSolveOptions& o, const Eigen::MatrixXd& X,
                    const Eigen::MatrixXd& D, double energy, double slope,
                    StaticSolveSummary& s, Eigen::MatrixXd& X_new) {
   double a = 1;
@@ -84,7 +113,7 @@ double line_search(const ElasticModel& model, const std::vector<Spring>& springs
       ++s.line_search_halvings;
       continue;
     }
-    if (total_energy(model, springs, X_new) <= energy + o.armijo * a * slope) return a;
+    if (total_energy(model, springs, penalties, X_new) <= energy + o.armijo * a * slope) return a;
     ++s.line_search_halvings;
   }
   return 0;
@@ -111,7 +140,8 @@ double spring_energy(const Eigen::MatrixXd& X, const std::vector<Spring>& spring
 }
 
 StaticSolveSummary static_solve(const ElasticModel& model, const std::vector<Spring>& springs,
-                                const StaticSolveOptions& o, Eigen::MatrixXd& X) {
+                                const StaticSolveOptions& o, Eigen::MatrixXd& X,
+                                const ContactSearch& contacts) {
   const auto t0 = Clock::now();
   StaticSolveSummary s;
   if (X.rows() != model.num_vertices() || X.cols() != 3)
@@ -130,13 +160,19 @@ StaticSolveSummary static_solve(const ElasticModel& model, const std::vector<Spr
   if (!(s.min_J > 0)) return finish(SolveStatus::InvertedStart, "a start tet has J <= 0");
 
   Evaluation ev;
+  std::vector<PlanePenalty> penalties;
   Eigen::SparseMatrix<double> H;
   CholmodSolver chol;
   Eigen::VectorXd d;
   Eigen::MatrixXd X_new;
   for (;; ++s.iterations) {
     auto t = Clock::now();
-    evaluate(model, springs, floating, o, X, ev, H);
+    penalties.clear();
+    if (contacts) contacts(X, penalties);
+    s.contacts = static_cast<int>(penalties.size());
+    s.contact_seconds += since(t);
+    t = Clock::now();
+    evaluate(model, springs, penalties, floating, o, X, ev, H);
     s.assemble_seconds += since(t);
     s.energy = ev.energy;
     s.elastic_energy = ev.elastic;
@@ -159,15 +195,20 @@ StaticSolveSummary static_solve(const ElasticModel& model, const std::vector<Spr
     s.factorize_seconds += since(t);
     if (!ok) return finish(SolveStatus::FactorizationFailed, chol.message());
     chol.solve(-ev.g, d);
+    const int halvings_before = s.line_search_halvings;
     const double slope = ev.g.dot(d);
     // X is #V by 3 column-major; d is vertex-major: its transpose-view.
     const Eigen::MatrixXd D = Eigen::Map<const Eigen::MatrixXd>(d.data(), 3, X.rows()).transpose();
-    if (line_search(model, springs, o, X, D, ev.energy, slope, s, X_new) == 0)
+    if (line_search(model, springs, penalties, o, X, D, ev.energy, slope, s, X_new) == 0)
       return finish(SolveStatus::LineSearchFailed,
                     "no decrease along the Newton step after " +
                         std::to_string(o.max_line_search) + " halvings");
     X.swap(X_new);
     s.min_J = model.min_jacobian(X);
+    log::verbose("newton " + std::to_string(s.iterations) + ": |g| " + std::to_string(s.gradient_norm) + ", E " +
+                 std::to_string(ev.energy) + ", " + std::to_string(penalties.size()) + " contacts, step " +
+                 fixed(std::ldexp(1.0, -(s.line_search_halvings - halvings_before)), 4) + ", min J " +
+                 fixed(s.min_J, 3) + ", " + fixed(since(t0), 1) + " s");
   }
 }
 

@@ -44,10 +44,17 @@ std::vector<TetRest> precompute_rest(const Eigen::MatrixXd& V, const Eigen::Matr
 Eigen::Matrix3d deformation_gradient(const Eigen::Matrix<double, 3, 4>& x,
                                      const Eigen::Matrix3d& Dm_inv);
 
-/// Energy of one tet, \f$ W = V_0 \, \psi(F) \f$, with the paper's density
+/// Below this J the collapse barrier acts (see tet_energy).
+constexpr double kBarrierJ = 0.25;
+
+/// Energy of one tet, \f$ W = V_0 \, \psi(F) \f$, with the paper's density and a barrier
 /// \f[ \psi(F) = \mu \|E\|_F^2 + \frac{\lambda}{2} (\operatorname{tr} E)^2
-///              + \frac{\lambda}{2} (J - 1)^2, \quad E = \tfrac12 (F^T F - I), \quad J = \det F.
+///              + \frac{\lambda}{2} (J - 1)^2 + b(J), \quad E = \tfrac12 (F^T F - I), \quad J = \det F,
 /// \f]
+/// \f$ b(J) = -\lambda (J - \hat J)^2 \ln(J / \hat J) \f$ for \f$ 0 < J < \hat J \f$ = kBarrierJ, 0 above
+/// (C2 at \f$ \hat J \f$, as IPC's barrier) and infinite at J <= 0. The paper's energy stays finite
+/// as a tet flattens, so StVK under strong compression (a flexed crease) collapses tets to J = 0;
+/// the barrier leaves every tet with J >= 0.25 exactly as the paper has it.
 /// At small strain it is linear elasticity with Lamé \f$ (\mu, 2\lambda) \f$: the volume term
 /// doubles lambda (for nu = 0.3 the bar's modulus is 1.058 E).
 /// @param[in] x  3 by 4 deformed vertex positions (mm)

@@ -1,10 +1,12 @@
 #pragma once
 // One quasi-static frame: Newton on elastic energy plus constraint springs.
 #include <Eigen/Core>
+#include <functional>
 #include <string>
 #include <vector>
 
 #include "hand/sim/assemble.h"
+#include "hand/sim/contact.h"
 
 namespace hand::sim {
 
@@ -54,7 +56,13 @@ struct StaticSolveSummary {
   double assemble_seconds = 0;     ///< energy + gradient + Hessian, all iterations
   double factorize_seconds = 0;    ///< CHOLMOD numeric factorizations, all iterations
   double analyze_seconds = 0;      ///< CHOLMOD symbolic analysis (once)
+  double contact_seconds = 0;      ///< contact searches, all iterations
+  int contacts = 0;                ///< active plane penalties at the solution
 };
+
+/// Finds the contacts at positions X: appends one plane penalty per vertex behind a surface.
+/// Called at the start of every Newton iteration; the planes stay fixed for its line search.
+using ContactSearch = std::function<void(const Eigen::MatrixXd& X, std::vector<PlanePenalty>& out)>;
 
 /// Total energy minimised by static_solve:
 /// \f[ W(x) = \sum_t V_t \psi(F_t(x)) + \sum_s \frac{k_s}{2} \|x_{i_s} - p_s\|^2 \f]
@@ -70,7 +78,10 @@ double spring_energy(const Eigen::MatrixXd& X, const std::vector<Spring>& spring
 /// @param[in,out] X        #V by 3 start positions (warm start), the solution on return
 /// Throws hand::Error for a spring naming a missing vertex or a bad stiffness; a solve that
 /// does not converge is a status, not an exception.
+/// @param[in]     contacts optional: penalties re-found every iteration (PlanePenalty's energy
+///                          joins W; convergence is judged with them)
 StaticSolveSummary static_solve(const ElasticModel& model, const std::vector<Spring>& springs,
-                                const StaticSolveOptions& options, Eigen::MatrixXd& X);
+                                const StaticSolveOptions& options, Eigen::MatrixXd& X,
+                                const ContactSearch& contacts = {});
 
 }  // namespace hand::sim

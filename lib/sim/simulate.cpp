@@ -1,0 +1,224 @@
+#include "hand/sim/simulate.h"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <set>
+
+#include "hand/core/error.h"
+#include "hand/core/format.h"
+#include "hand/io/csv.h"
+#include "hand/mesh/mesh_query.h"
+#include "hand/sim/contact.h"
+
+namespace hand::sim {
+namespace fs = std::filesystem;
+
+namespace {
+
+// The faces of inner.ply that belong to the listed bones.
+Eigen::MatrixXi faces_of_bones(const TriMesh& inner, const std::set<int>& bones) {
+  std::vector<int> keep;
+  for (int f = 0; f < inner.F.rows(); ++f)
+    if (inner.face_labels.size() && bones.count(inner.face_labels[f])) keep.push_back(f);
+  Eigen::MatrixXi F(static_cast<Eigen::Index>(keep.size()), 3);
+  for (std::size_t i = 0; i < keep.size(); ++i) F.row(static_cast<Eigen::Index>(i)) = inner.F.row(keep[i]);
+  return F;
+}
+
+// A rig of another subject puts its joint centres away from these bones.
+void check_rig_matches_bones(const SimInputs& in) {
+  try {
+    (void)rig::forward_kinematics(in.skeleton, in.rig, {});
+  } catch (const Error& e) {
+    throw Error(in.rig_path, std::string(e.what()) + " (rig and skeleton do not match)");
+  }
+  for (const rig::RigJoint& j : in.rig.joints) {
+    if (j.dofs == 0) continue;
+    const std::set<int> bones = {in.skeleton.bone_index(j.parent), in.skeleton.bone_index(j.child)};
+    const Eigen::MatrixXi F = faces_of_bones(in.inner, bones);
+    if (F.rows() == 0) continue;
+    const double d = mesh::MeshQuery(in.inner.V, F, "bones of joint " + j.name).distance(j.center);
+    if (d > 15.0)
+      throw Error(in.rig_path, "joint '" + j.name + "' has its centre " + fixed(d, 1) + " mm from bones '" + j.parent +
+                                   "' and '" + j.child + "' of " + in.tet_dir +
+                                   " (the rig and the tets are of different subjects or neutral poses)");
+  }
+}
+
+double max_abs_change(const rig::Angles& a, const rig::Angles& b) {
+  double m = 0;
+  auto get = [](const rig::Angles& q, const std::string& k) {
+    auto it = q.find(k);
+    return it == q.end() ? 0.0 : it->second;
+  };
+  for (const auto& [k, v] : a) m = std::max(m, std::abs(v - get(b, k)));
+  for (const auto& [k, v] : b) m = std::max(m, std::abs(v - get(a, k)));
+  return m;
+}
+
+rig::Angles blend(const rig::Angles& a, const rig::Angles& b, double s) {
+  rig::Angles out = a;
+  for (auto& [k, v] : out) v *= 1 - s;
+  for (const auto& [k, v] : b) out[k] += s * v;
+  return out;
+}
+
+}  // namespace
+
+SimInputs read_sim_inputs(const std::string& tet_dir, const std::string& rig_path, const std::string& skeleton_path) {
+  SimInputs in;
+  in.tet_dir = tet_dir;
+  in.rig_path = rig_path;
+  in.skeleton = rig::load_skeleton(skeleton_path);
+  in.rig = rig::load_rig(rig_path);
+  const fs::path dir(tet_dir);
+  in.mesh = io::read_tet_mesh((dir / "hand.vtu").string());
+  in.inner = io::read_mesh((dir / "inner.ply").string());
+  const int nb = static_cast<int>(in.skeleton.bones.size());
+  for (int f = 0; f < in.inner.face_labels.size(); ++f)
+    if (in.inner.face_labels[f] < 0 || in.inner.face_labels[f] >= nb)
+      throw Error((dir / "inner.ply").string(), "face " + std::to_string(f) + " has bone label " +
+                                                    std::to_string(in.inner.face_labels[f]) + ", the skeleton has " +
+                                                    std::to_string(nb) + " bones");
+  if (in.inner.face_labels.size() != in.inner.F.rows())
+    throw Error((dir / "inner.ply").string(), "no bone label per face (not written by htet?)");
+  in.constraints = load_constraints((dir / "constraints.json").string(), in.skeleton, static_cast<int>(in.mesh.V.rows()));
+  if (in.constraints.empty()) throw Error((dir / "constraints.json").string(), "no constraints: nothing holds the tissue");
+  check_rig_matches_bones(in);
+  return in;
+}
+
+// ------------------------------------------------------------------ Simulator
+
+struct Simulator::Impl {
+  const SimInputs& in;
+  SimOptions o;
+  std::unique_ptr<ElasticModel> model;
+  std::unique_ptr<BoneCollider> bones;
+  std::unique_ptr<SkinCollider> skin;
+};
+
+Simulator::Simulator(const SimInputs& in, const SimOptions& o) : impl_(new Impl{in, o, nullptr, nullptr, nullptr}) {
+  try {
+    impl_->model = std::make_unique<ElasticModel>(in.mesh);
+  } catch (const Error& e) {
+    throw Error((fs::path(in.tet_dir) / "hand.vtu").string(), e.what());
+  }
+  const std::size_t nv = static_cast<std::size_t>(in.mesh.V.rows());
+  std::vector<char> free(nv, 1), on_bone(nv, 0);
+  for (const BoneConstraint& c : in.constraints) {
+    free[static_cast<std::size_t>(c.vertex)] = 0;
+    if (!c.nail) on_bone[static_cast<std::size_t>(c.vertex)] = 1;
+  }
+  if (o.bone_collision)
+    impl_->bones = std::make_unique<BoneCollider>(in.inner, static_cast<int>(in.skeleton.bones.size()), free);
+  if (o.self_collision)
+    impl_->skin = std::make_unique<SkinCollider>(in.mesh.V, skin_faces(in.mesh.T, on_bone), o.self_exclusion_mm,
+                                                 o.self_search_mm);
+}
+
+Simulator::~Simulator() = default;
+const ElasticModel& Simulator::model() const { return *impl_->model; }
+const Eigen::MatrixXd& Simulator::rest() const { return impl_->in.mesh.V; }
+
+std::vector<rig::Rigid> Simulator::bones(const rig::Angles& angles) const {
+  return rig::forward_kinematics(impl_->in.skeleton, impl_->in.rig, angles);
+}
+
+void Simulator::tet_fields(const Eigen::MatrixXd& X, Eigen::VectorXd& J, Eigen::VectorXd& psi) const {
+  const Eigen::MatrixXi& T = impl_->model->tets();
+  const auto& rest = impl_->model->rest();
+  J.resize(T.rows());
+  psi.resize(T.rows());
+  tbb::parallel_for(Eigen::Index(0), T.rows(), [&](Eigen::Index t) {
+    Eigen::Matrix<double, 3, 4> x;
+    for (int k = 0; k < 4; ++k) x.col(k) = X.row(T(t, k)).transpose();
+    const TetRest& r = rest[static_cast<std::size_t>(t)];
+    J[t] = deformation_gradient(x, r.Dm_inv).determinant();
+    psi[t] = tet_energy(x, r) / r.volume;
+  });
+}
+
+FrameResult Simulator::solve(const rig::Angles& from, const rig::Angles& to, Eigen::MatrixXd& X) const {
+  const auto t0 = std::chrono::steady_clock::now();
+  const Impl& m = *impl_;
+  FrameResult r;
+  r.continuation_steps = std::max(1, static_cast<int>(std::ceil(max_abs_change(from, to) / m.o.continuation_deg - 1e-9)));
+  r.converged = true;
+  std::vector<rig::Rigid> B;
+  const ContactSearch contacts = [&](const Eigen::MatrixXd& Y, std::vector<PlanePenalty>& out) {
+    if (m.bones) m.bones->detect(Y, B, m.o.contact_stiffness, out);
+    if (m.skin) m.skin->detect(Y, m.o.contact_stiffness, out);
+  };
+  for (int s = 1; s <= r.continuation_steps; ++s) {
+    B = bones(blend(from, to, static_cast<double>(s) / r.continuation_steps));
+    const std::vector<Spring> springs = bone_springs(m.in.constraints, B, m.o.spring);
+    r.solve = static_solve(*m.model, springs, m.o.solve, X, contacts);
+    r.newton_iterations += r.solve.iterations;
+    r.factorize_seconds += r.solve.factorize_seconds;
+    r.assemble_seconds += r.solve.assemble_seconds;
+    r.contact_seconds += r.solve.contact_seconds;
+    r.factorizations += r.solve.iterations;
+    r.converged = r.converged && r.solve.status == SolveStatus::Converged;
+  }
+  Eigen::VectorXd J, psi;
+  tet_fields(X, J, psi);
+  r.inverted = static_cast<int>((J.array() <= 0).count());
+  std::vector<PlanePenalty> found;
+  if (m.bones) r.max_penetration_mm = m.bones->detect(X, B, m.o.contact_stiffness, found).max_depth_mm;
+  if (m.skin) {
+    const ContactReport c = m.skin->detect(X, m.o.contact_stiffness, found);
+    r.self_contacts = c.contacts;
+    r.max_self_penetration_mm = c.max_depth_mm;
+  }
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return r;
+}
+
+// ------------------------------------------------------------------ animations
+
+rig::Animation load_checked_animation(const std::string& path, const rig::Skeleton& skeleton, const rig::Rig& rig) {
+  rig::Animation anim = rig::read_animation(path, skeleton);
+  const io::CsvTable table = io::read_csv(path);
+  const std::set<std::string> columns(table.header.begin(), table.header.end());
+  for (const rig::RigJoint& j : rig.joints)
+    for (const std::string& d : j.dof_names)
+      if (!columns.count(d)) throw Error(path, "no column for DOF '" + d + "' of joint '" + j.name + "'");
+  for (std::size_t f = 0; f < anim.frames.size(); ++f)
+    for (const rig::RigJoint& j : rig.joints)
+      for (int k = 0; k < j.dofs; ++k) {
+        const std::string& d = j.dof_names[static_cast<std::size_t>(k)];
+        const double q = anim.frames[f].at(d), lo = j.range_deg(k, 0), hi = j.range_deg(k, 1);
+        if (q < lo - 5 || q > hi + 5)
+          throw Error(path, "row " + std::to_string(f + 1) +
+                                (anim.labels.empty() ? "" : " (" + anim.labels[f] + ")") + ", column " + d + ": " +
+                                fixed(q, 1) + " deg is more than 5 deg outside the rig's range [" + fixed(lo, 1) +
+                                ", " + fixed(hi, 1) + "]");
+      }
+  if (anim.frames.empty()) throw Error(path, "no frames");
+  return anim;
+}
+
+std::vector<std::string> frame_names(const rig::Animation& anim) {
+  std::vector<std::string> names;
+  std::set<std::string> seen;
+  for (std::size_t f = 0; f < anim.frames.size(); ++f) {
+    std::string name;
+    if (!anim.labels.empty() && !anim.labels[f].empty() &&
+        anim.labels[f].find_first_of("/\\") == std::string::npos && anim.labels[f][0] != '.')
+      name = anim.labels[f];
+    if (name.empty() || !seen.insert(name).second) {
+      char buf[32];
+      std::snprintf(buf, sizeof buf, "f%04zu", f);
+      name = buf;
+    }
+    names.push_back(name);
+  }
+  return names;
+}
+
+}  // namespace hand::sim
