@@ -76,6 +76,8 @@ set_tests_properties(fixture.phantom_bones PROPERTIES FIXTURES_SETUP "phantom;ph
 set_tests_properties(cli.htet PROPERTIES FIXTURES_REQUIRED phantom ENVIRONMENT
   "HAND_SHARE=${PROJECT_SOURCE_DIR}/share;HAND_FIXTURE_SUBJECT=${HAND_FIXTURE_SUBJECT};HAND_FIXTURE_BONES_SUBJECT=${HAND_FIXTURE_BONES_SUBJECT}")
 # Command-line tests that read the phantom fixture subject.
+set_tests_properties(cli.hsim PROPERTIES FIXTURES_REQUIRED phantom TIMEOUT 900
+  ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share;HAND_FIXTURE_SUBJECT=${HAND_FIXTURE_SUBJECT}")
 set_tests_properties(cli.hrig_motion cli.hreg_subject PROPERTIES FIXTURES_REQUIRED phantom
   ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share;HAND_FIXTURE_SUBJECT=${HAND_FIXTURE_SUBJECT}")
 file(GLOB phantom_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/phantom/*.cpp)

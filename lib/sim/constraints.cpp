@@ -17,7 +17,7 @@ BoneConstraint constraint_of(const nlohmann::json& c, const rig::Skeleton& skele
     throw Error(what + ": needs integer \"vertex\", string \"bone\" and a 3-number \"point\"");
   b.vertex = c["vertex"].get<int>();
   if (b.vertex < 0 || b.vertex >= num_vertices)
-    throw Error(what + ": vertex " + std::to_string(b.vertex) + " out of range (the tet mesh has " +
+    throw Error(what + ": vertex " + std::to_string(b.vertex) + " is outside [0, " + std::to_string(num_vertices) + ") (the tet mesh has " +
                 std::to_string(num_vertices) + " vertices)");
   const std::string bone = c["bone"].get<std::string>();
   b.bone = skeleton.bone_index(bone);

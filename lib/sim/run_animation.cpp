@@ -5,6 +5,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -15,6 +16,7 @@
 #include "hand/io/csv.h"
 #include "hand/io/output.h"
 #include "hand/io/tet_io.h"
+#include "hand/mesh/mesh_stats.h"
 
 namespace hand::sim {
 namespace fs = std::filesystem;
@@ -133,8 +135,11 @@ struct FrameWriter {
   const RunOptions& o;
   std::vector<std::pair<int, TriMesh>> bones;
 
-  void write(const fs::path& dir, const std::string& name, const rig::Angles& angles, const Eigen::MatrixXd& X) const {
-    io::write_mesh((dir / (name + ".obj")).string(), deform_embedded(embedding, in.mesh.T, X), surface.F);
+  // Writes the frame's files; returns the enclosed volume of the embedded surface (mm³).
+  double write(const fs::path& dir, const std::string& name, const rig::Angles& angles, const Eigen::MatrixXd& X) const {
+    const Eigen::MatrixXd P = deform_embedded(embedding, in.mesh.T, X);
+    io::write_mesh((dir / (name + ".obj")).string(), P, surface.F);
+    const double volume = mesh::mesh_stats(P, surface.F).volume;
     if (o.vtu) {
       TetMesh m;
       m.V = X;
@@ -148,7 +153,7 @@ struct FrameWriter {
       m.materials = in.mesh.materials;
       io::write_tet_mesh((dir / (name + ".vtu")).string(), m);
     }
-    if (!o.bones) return;
+    if (!o.bones) return volume;
     const std::vector<rig::Rigid> B = sim.bones(angles);
     for (const auto& [b, mesh] : bones) {
       const rig::Rigid& M = B[static_cast<std::size_t>(b)];
@@ -156,6 +161,7 @@ struct FrameWriter {
       io::write_mesh((dir / "bones" / name / (in.skeleton.bones[static_cast<std::size_t>(b)].name + ".obj")).string(), P,
                      mesh.F);
     }
+    return volume;
   }
 };
 
@@ -177,7 +183,8 @@ void move_contents(const fs::path& from, const io::StagedFolder& to) {
 std::vector<std::string> frames_csv_header() {
   return {"frame", "newton_iterations", "gradient_norm", "energy", "min_J", "inverted", "max_penetration_mm",
           "self_contacts", "seconds", "name", "status", "relative_gradient", "continuation_steps",
-          "max_self_penetration_mm", "active_penalties", "factorize_seconds", "assemble_seconds", "contact_seconds"};
+          "max_self_penetration_mm", "active_penalties", "factorize_seconds", "assemble_seconds", "contact_seconds", "volume_mm3",
+          "volume_change_percent"};
 }
 
 RunReport run_animation(const SimInputs& in, const rig::Animation& anim, const std::string& anim_path,
@@ -197,12 +204,17 @@ RunReport run_animation(const SimInputs& in, const rig::Animation& anim, const s
     log::warn("the output surface has points up to " + fixed(report.embedding.max_outside_mm, 2) +
               " mm outside the tets; they follow their closest tets");
   const Simulator sim(in, o.sim);
+  const double neutral_volume = mesh::mesh_stats(surface.V, surface.F).volume;
   FrameWriter writer{in, sim, report.embedding, surface, o, o.bones ? bone_meshes(in.inner) : decltype(FrameWriter::bones){}};
 
-  io::StagedFolder staged(out, o.replace ? io::StagedFolder::Mode::Replace : io::StagedFolder::Mode::Merge);
+  // With --checkpoint the frames go to the partial folder, which a killed run leaves behind,
+  // and are staged only at the end; without, straight into the staged temporary.
+  const auto mode = o.replace ? io::StagedFolder::Mode::Replace : io::StagedFolder::Mode::Merge;
+  std::optional<io::StagedFolder> staged;
+  if (!o.checkpoint) staged.emplace(out, mode);
   const fs::path outp(out);
   const fs::path partial = outp.parent_path() / ("." + outp.filename().string() + ".hsim-partial");
-  const fs::path work = o.checkpoint ? partial : fs::path(staged.temp());
+  const fs::path work = o.checkpoint ? partial : fs::path(staged->temp());
   const std::uint64_t key = run_key(in, anim_path, o);
   Checkpoint state;
   state.next = o.first;
@@ -227,8 +239,10 @@ RunReport run_animation(const SimInputs& in, const rig::Animation& anim, const s
     if (!r.converged)
       log::warn("frame " + std::to_string(f) + " (" + all_names[f] + "): " + to_string(r.solve.status) + ", " +
                 r.solve.message);
-    writer.write(work, all_names[static_cast<std::size_t>(f)], to, state.X);
+    const double volume = writer.write(work, all_names[static_cast<std::size_t>(f)], to, state.X);
     state.rows.push_back(row_of(f, all_names[static_cast<std::size_t>(f)], r));
+    state.rows.back().push_back(fixed(volume, 1));
+    state.rows.back().push_back(fixed(100 * (volume / neutral_volume - 1), 3));
     state.next = f + 1;
     if (o.checkpoint) save_checkpoint((partial / "checkpoint.bin").string(), key, state);
     from = to;
@@ -242,11 +256,12 @@ RunReport run_animation(const SimInputs& in, const rig::Animation& anim, const s
   table.rows = state.rows;
   const std::string csv = whole ? "frames.csv" : "frames-" + std::to_string(o.first) + "-" + std::to_string(end) + ".csv";
   if (o.checkpoint) {
+    staged.emplace(out, mode);
     fs::remove(partial / "checkpoint.bin");
-    move_contents(partial, staged);
+    move_contents(partial, *staged);
   }
-  io::write_csv(staged.file(csv), table);
-  staged.commit();
+  io::write_csv(staged->file(csv), table);
+  staged->commit();
   if (o.checkpoint) fs::remove_all(partial);
   if (o.vtu) write_pvd_of_folder(outp, anim, all_names);
   report.seconds = total.seconds();

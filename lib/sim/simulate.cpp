@@ -10,9 +10,11 @@
 
 #include "hand/core/error.h"
 #include "hand/core/format.h"
+#include "hand/core/log.h"
 #include "hand/io/csv.h"
 #include "hand/mesh/mesh_query.h"
 #include "hand/sim/contact.h"
+#include "hand/skin/lbs.h"
 
 namespace hand::sim {
 namespace fs = std::filesystem;
@@ -100,9 +102,81 @@ struct Simulator::Impl {
   std::unique_ptr<ElasticModel> model;
   std::unique_ptr<BoneCollider> bones;
   std::unique_ptr<SkinCollider> skin;
+  skin::SkinWeights weights;  // harmonic bone weights of the tet vertices (the predictor)
+  std::vector<std::vector<int>> neighbours;  // tet-mesh edges per vertex
+  std::vector<char> held;                    // constrained vertices
+
+  // The corners of the tets that P inverts.
+  std::vector<int> inverted_corners(const Eigen::MatrixXd& P) const {
+    const Eigen::MatrixXi& T = model->tets();
+    std::vector<int> bad;
+    for (Eigen::Index t = 0; t < T.rows(); ++t) {
+      Eigen::Matrix<double, 3, 4> x;
+      for (int k = 0; k < 4; ++k) x.col(k) = P.row(T(t, k)).transpose();
+      if (!(deformation_gradient(x, model->rest()[static_cast<std::size_t>(t)].Dm_inv).determinant() > 0))
+        for (int k = 0; k < 4; ++k) bad.push_back(T(t, k));
+    }
+    return bad;
+  }
+
+  // Where the blend X + D inverts a few tets (a crease squeezed further), it is faded out
+  // towards them: a_v = min(1, rings from them / R), R = 4, 8, 16, 32 until no tet inverts.
+  // False if tets stay inverted.
+  bool fade_near_inversions(const Eigen::MatrixXd& X, const Eigen::MatrixXd& D, Eigen::MatrixXd& P) const {
+    std::vector<int> frontier = inverted_corners(P);
+    if (frontier.empty()) return true;
+    std::vector<int> ring(static_cast<std::size_t>(X.rows()), -1);
+    for (int v : frontier) ring[static_cast<std::size_t>(v)] = 0;
+    for (int r = 1; r <= 32 && !frontier.empty(); ++r) {  // breadth-first rings
+      std::vector<int> next;
+      for (int v : frontier)
+        for (int u : neighbours[static_cast<std::size_t>(v)])
+          if (ring[static_cast<std::size_t>(u)] < 0) {
+            ring[static_cast<std::size_t>(u)] = r;
+            next.push_back(u);
+          }
+      frontier.swap(next);
+    }
+    for (int R = 4; R <= 32; R *= 2) {
+      for (Eigen::Index v = 0; v < X.rows(); ++v) {
+        const int k = ring[static_cast<std::size_t>(v)];
+        const double a = k < 0 || k >= R ? 1.0 : static_cast<double>(k) / R;
+        P.row(v) = X.row(v) + a * D.row(v);
+      }
+      if (model->min_jacobian(P) > 0) {
+        log::verbose("predictor: faded over " + std::to_string(R) + " rings around inverted tets");
+        return true;
+      }
+    }
+    return false;
+  }
+
+  // The start of a solve: X at bones B_from carried to bones B_to by blending the bones'
+  // relative motions with the harmonic weights (linear blend skinning of the last solution),
+  // so that every constrained vertex starts on its target and the tissue between follows.
+  // As much of it as inverts no tet.
+  void predict(const std::vector<rig::Rigid>& B_from, const std::vector<rig::Rigid>& B_to, Eigen::MatrixXd& X) const {
+    std::vector<Eigen::Isometry3d> M(B_to.size());
+    for (std::size_t b = 0; b < B_to.size(); ++b) M[b] = B_to[b] * B_from[b].inverse();
+    Eigen::MatrixXd P = skin::lbs(X, weights, M);
+    if (fade_near_inversions(X, P - X, P)) {
+      X.swap(P);
+      return;
+    }
+    // Still tangled: the largest part of the blend that inverts no tet; Newton does the rest.
+    const Eigen::MatrixXd D = skin::lbs(X, weights, M) - X;
+    for (double a = 0.5; a > 1e-3; a *= 0.5) {
+      P = X + a * D;
+      if (model->min_jacobian(P) > 0) {
+        log::verbose("predictor: " + fixed(a, 4) + " of the blend (the whole of it inverts tets)");
+        X.swap(P);
+        return;
+      }
+    }
+  }
 };
 
-Simulator::Simulator(const SimInputs& in, const SimOptions& o) : impl_(new Impl{in, o, nullptr, nullptr, nullptr}) {
+Simulator::Simulator(const SimInputs& in, const SimOptions& o) : impl_(new Impl{in, o, nullptr, nullptr, nullptr, {}, {}, {}}) {
   try {
     impl_->model = std::make_unique<ElasticModel>(in.mesh);
   } catch (const Error& e) {
@@ -116,6 +190,21 @@ Simulator::Simulator(const SimInputs& in, const SimOptions& o) : impl_(new Impl{
   }
   if (o.bone_collision)
     impl_->bones = std::make_unique<BoneCollider>(in.inner, static_cast<int>(in.skeleton.bones.size()), free);
+  impl_->held.assign(nv, 0);
+  for (const BoneConstraint& c : in.constraints) impl_->held[static_cast<std::size_t>(c.vertex)] = 1;
+  impl_->neighbours.resize(nv);
+  for (Eigen::Index t = 0; t < in.mesh.T.rows(); ++t)
+    for (int a = 0; a < 4; ++a)
+      for (int b = 0; b < 4; ++b)
+        if (a != b) impl_->neighbours[static_cast<std::size_t>(in.mesh.T(t, a))].push_back(in.mesh.T(t, b));
+  for (auto& n : impl_->neighbours) {
+    std::sort(n.begin(), n.end());
+    n.erase(std::unique(n.begin(), n.end()), n.end());
+  }
+  skin::WeightOptions wo;
+  wo.max_influences = 0;
+  impl_->weights = skin::harmonic_bone_weights(in.mesh.V, in.mesh.T, in.constraints,
+                                               static_cast<int>(in.skeleton.bones.size()), wo);
   if (o.self_collision)
     impl_->skin = std::make_unique<SkinCollider>(in.mesh.V, skin_faces(in.mesh.T, on_bone), o.self_exclusion_mm,
                                                  o.self_search_mm);
@@ -154,8 +243,11 @@ FrameResult Simulator::solve(const rig::Angles& from, const rig::Angles& to, Eig
     if (m.bones) m.bones->detect(Y, B, m.o.contact_stiffness, out);
     if (m.skin) m.skin->detect(Y, m.o.contact_stiffness, out);
   };
+  B = bones(from);
   for (int s = 1; s <= r.continuation_steps; ++s) {
+    const std::vector<rig::Rigid> B_from = B;
     B = bones(blend(from, to, static_cast<double>(s) / r.continuation_steps));
+    if (m.o.predict) m.predict(B_from, B, X);
     const std::vector<Spring> springs = bone_springs(m.in.constraints, B, m.o.spring);
     r.solve = static_solve(*m.model, springs, m.o.solve, X, contacts);
     r.newton_iterations += r.solve.iterations;

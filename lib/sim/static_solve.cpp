@@ -119,6 +119,28 @@ double line_search(const ElasticModel& model, const std::vector<Spring>& springs
   return 0;
 }
 
+// The contacts at X, and the planes of earlier iterations of this solve for vertices not in
+// contact now: a one-sided plane costs nothing while its vertex is in front of it, and keeping
+// it stops a vertex at the edge of contact from flipping in and out between iterations (the
+// energy the line search sees would change under it). Sorted by vertex.
+void find_contacts(const ContactSearch& search, const Eigen::MatrixXd& X, std::vector<PlanePenalty>& penalties) {
+  std::vector<PlanePenalty> now;
+  search(X, now);
+  std::vector<PlanePenalty> merged;
+  merged.reserve(now.size() + penalties.size());
+  auto by_vertex = [](const PlanePenalty& a, const PlanePenalty& b) { return a.vertex < b.vertex; };
+  std::stable_sort(now.begin(), now.end(), by_vertex);
+  std::size_t j = 0;
+  for (const PlanePenalty& c : now) {
+    for (; j < penalties.size() && penalties[j].vertex < c.vertex; ++j) merged.push_back(penalties[j]);
+    for (; j < penalties.size() && penalties[j].vertex == c.vertex; ++j) {
+    }
+    merged.push_back(c);
+  }
+  for (; j < penalties.size(); ++j) merged.push_back(penalties[j]);
+  penalties.swap(merged);
+}
+
 }  // namespace
 
 const char* to_string(SolveStatus s) {
@@ -167,9 +189,9 @@ StaticSolveSummary static_solve(const ElasticModel& model, const std::vector<Spr
   Eigen::MatrixXd X_new;
   for (;; ++s.iterations) {
     auto t = Clock::now();
-    penalties.clear();
-    if (contacts) contacts(X, penalties);
-    s.contacts = static_cast<int>(penalties.size());
+    if (contacts) find_contacts(contacts, X, penalties);
+    s.contacts = 0;
+    for (const PlanePenalty& c : penalties) s.contacts += penetration(c, X.row(c.vertex).transpose()) > 0;
     s.contact_seconds += since(t);
     t = Clock::now();
     evaluate(model, springs, penalties, floating, o, X, ev, H);
@@ -203,10 +225,20 @@ StaticSolveSummary static_solve(const ElasticModel& model, const std::vector<Spr
       return finish(SolveStatus::LineSearchFailed,
                     "no decrease along the Newton step after " +
                         std::to_string(o.max_line_search) + " halvings");
+    const double moved = (X_new - X).rowwise().norm().maxCoeff();
     X.swap(X_new);
     s.min_J = model.min_jacobian(X);
+    if (o.function_tolerance > 0 && moved <= o.step_tolerance) {
+      const double e = total_energy(model, springs, penalties, X);
+      if (std::abs(ev.energy - e) <= o.function_tolerance * std::abs(e)) {
+        ++s.iterations;
+        s.energy = e;
+        return finish(SolveStatus::Converged, "stationary: the last step moved at most " + fixed(moved, 7) +
+                                                  " mm and changed the energy by " + std::to_string(ev.energy - e));
+      }
+    }
     log::verbose("newton " + std::to_string(s.iterations) + ": |g| " + std::to_string(s.gradient_norm) + ", E " +
-                 std::to_string(ev.energy) + ", " + std::to_string(penalties.size()) + " contacts, step " +
+                 std::to_string(ev.energy) + ", " + std::to_string(s.contacts) + " contacts, step " +
                  fixed(std::ldexp(1.0, -(s.line_search_halvings - halvings_before)), 4) + ", min J " +
                  fixed(s.min_J, 3) + ", " + fixed(since(t0), 1) + " s");
   }

@@ -43,13 +43,19 @@ struct SimOptions {
   double self_exclusion_mm = 8.0;   ///< skin closer than this at rest never collides
   double self_search_mm = 3.0;      ///< how far from a vertex contact is looked for
   /// Load continuation: a change of more than this in any DOF is taken in equal steps.
-  double continuation_deg = 10.0;
+  double continuation_deg = 4.0;
+  /// Start each solve from the last solution carried by the bones' motion (harmonic-weight
+  /// blend skinning), not from the last solution itself.
+  bool predict = true;
   StaticSolveOptions solve = default_solve();
-  /// hsim's Newton settings: the relative test, and |g| <= 1e-4 N (a warm-started frame that
-  /// barely moves is done at once).
+  /// hsim's Newton settings: the relative test, |g| <= 1e-3 N (a warm-started frame that
+  /// barely moves is done at once), and a stationary test (W changes by 1e-9 |W| or less and no
+  /// vertex moves 1e-4 mm).
   static StaticSolveOptions default_solve() {
     StaticSolveOptions s;
-    s.absolute_gradient_tolerance = 1e-4;
+    s.absolute_gradient_tolerance = 1e-3;
+    s.function_tolerance = 1e-9;
+    s.step_tolerance = 1e-4;
     return s;
   }
 };

@@ -23,6 +23,11 @@ struct StaticSolveOptions {
   double gradient_tolerance = 1e-6;
   /// Also stop when \f$ \|g\| \le \f$ this (N); 0: the relative test only.
   double absolute_gradient_tolerance = 0;
+  /// Also stop when a Newton step changes W by at most this times |W| and moves no vertex by
+  /// more than step_tolerance (mm): the solve is as still as rounding lets it be (contact
+  /// planes found anew each iteration leave a floor under |g|). 0: off.
+  double function_tolerance = 0;
+  double step_tolerance = 1e-5;
   /// Step halvings before the line search gives up.
   int max_line_search = 40;
   /// Sufficient decrease (Armijo) constant.

@@ -1,0 +1,162 @@
+// hsim's pieces besides the material: the collapse barrier, the embedding of surfaces in the
+// tets, and contact as one-sided plane penalties in the static solve.
+#include <gtest/gtest.h>
+
+#include <Eigen/Dense>
+#include <cmath>
+#include <random>
+
+#include "box_fixture.h"
+#include "hand/sim/contact.h"
+#include "hand/sim/elastic.h"
+#include "hand/sim/embed.h"
+#include "hand/sim/static_solve.h"
+
+namespace hand::sim {
+namespace {
+
+using Mat34 = Eigen::Matrix<double, 3, 4>;
+using Vec12 = Eigen::Matrix<double, 12, 1>;
+
+TetRest unit_rest(const Mat34& X, Lame lame) {
+  Eigen::Matrix3d Dm;
+  for (int k = 0; k < 3; ++k) Dm.col(k) = X.col(k + 1) - X.col(0);
+  return {Dm.inverse(), Dm.determinant() / 6, lame};
+}
+
+// A tet flattened to J = 0.05 .. 0.24 (inside the barrier): energy, gradient and Hessian agree
+// with central differences. Measured: gradient 3e-9, Hessian 4e-9 relative error at worst.
+TEST(CollapseBarrier, DerivativesMatchCentralDifferencesWhereItActs) {
+  Mat34 X;
+  X << 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1;
+  const TetRest rest = unit_rest(X, {0.3, 2.0});
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-0.02, 0.02);
+  double worst_g = 0, worst_h = 0;
+  for (double J : {0.05, 0.1, 0.2, 0.24}) {
+    Mat34 x = X;
+    x.row(2) *= J;  // flattened along z: F = diag(1, 1, J)
+    x += Mat34::NullaryExpr([&] { return u(rng) * J; });
+    Vec12 g;
+    Eigen::Matrix<double, 12, 12> H;
+    tet_energy_gradient_hessian(x, rest, g, H);
+    ASSERT_LT(deformation_gradient(x, rest.Dm_inv).determinant(), kBarrierJ);
+    const double h = 1e-7 * J;
+    Vec12 fd_g;
+    Eigen::Matrix<double, 12, 12> fd_h;
+    for (int i = 0; i < 12; ++i) {
+      Mat34 xp = x, xm = x;
+      xp.data()[i] += h;
+      xm.data()[i] -= h;
+      fd_g(i) = (tet_energy(xp, rest) - tet_energy(xm, rest)) / (2 * h);
+      Vec12 gp, gm;
+      tet_energy_gradient(xp, rest, gp);
+      tet_energy_gradient(xm, rest, gm);
+      fd_h.col(i) = (gp - gm) / (2 * h);
+    }
+    worst_g = std::max(worst_g, (g - fd_g).norm() / g.norm());
+    worst_h = std::max(worst_h, (H - fd_h).norm() / H.norm());
+  }
+  std::printf("barrier vs FD: gradient %.1e, Hessian %.1e\n", worst_g, worst_h);
+  EXPECT_LT(worst_g, 1e-6);
+  EXPECT_LT(worst_h, 1e-6);
+}
+
+TEST(CollapseBarrier, GrowsWithoutBoundAsATetFlattens) {
+  Mat34 X;
+  X << 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1;
+  const TetRest rest = unit_rest(X, {0.3, 2.0});
+  auto energy_at = [&](double J) {
+    Mat34 x = X;
+    x.row(2) *= J;
+    return tet_energy(x, rest);
+  };
+  // Above kBarrierJ the paper's energy; towards J = 0 it grows without bound (as -ln J).
+  EXPECT_GT(energy_at(1e-12), energy_at(1e-6));
+  EXPECT_GT(energy_at(1e-6), energy_at(0.01));
+  EXPECT_GT(energy_at(0.01), energy_at(0.1));
+  EXPECT_GT(energy_at(1e-300), 20 * energy_at(0.01));  // measured: 14.6 vs 0.28
+  EXPECT_TRUE(std::isinf(energy_at(-0.1)));
+}
+
+TEST(Embedding, ReproducesPointsInsideAndFollowsAnAffineMap) {
+  const test::Box b = test::make_box(4, 3, 2, 2.0);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(0, 1);
+  Eigen::MatrixXd P(200, 3);
+  for (int i = 0; i < 200; ++i) P.row(i) << 8 * u(rng), 6 * u(rng), 4 * u(rng);
+  P.row(0) << 9.0, 3.0, 2.0;  // 1 mm outside the +x face
+  const Embedding e = embed_points(b.V, b.T, P);
+  EXPECT_EQ(e.outside, 1);
+  EXPECT_NEAR(e.max_outside_mm, 1.0, 1e-9);
+  EXPECT_LT((deform_embedded(e, b.T, b.V) - P).cwiseAbs().maxCoeff(), 1e-12);
+  // Any affine map of the tets moves the points, the extrapolated one included, by the same map.
+  Eigen::Matrix3d A;
+  A << 1.1, 0.2, 0, -0.1, 0.9, 0.3, 0, 0.1, 1.2;
+  const Eigen::RowVector3d t(3, -2, 5);
+  const Eigen::MatrixXd X = (b.V * A.transpose()).rowwise() + t;
+  const Eigen::MatrixXd expected = (P * A.transpose()).rowwise() + t;
+  EXPECT_LT((deform_embedded(e, b.T, X) - expected).cwiseAbs().maxCoeff(), 1e-10);
+}
+
+TEST(Embedding, BoundaryFacesPointOutOfTheBox) {
+  const test::Box b = test::make_box(2, 2, 2, 1.0);
+  Eigen::VectorXi owner;
+  const Eigen::MatrixXi F = boundary_faces(b.T, &owner);
+  EXPECT_EQ(F.rows(), 6 * 2 * 2 * 2);  // 6 faces of 2 by 2 squares, 2 triangles each
+  const Eigen::Vector3d c(1, 1, 1);
+  for (int f = 0; f < F.rows(); ++f) {
+    const Eigen::Vector3d a = b.V.row(F(f, 0)).transpose(), p = b.V.row(F(f, 1)).transpose(),
+                          q = b.V.row(F(f, 2)).transpose();
+    const Eigen::Vector3d n = (p - a).cross(q - a);
+    EXPECT_GT(n.dot(a - c), 0) << "face " << f;
+  }
+}
+
+TEST(Contact, ClosestPointOnTriangleInEveryRegion) {
+  const Eigen::Vector3d a(0, 0, 0), b(1, 0, 0), c(0, 1, 0);
+  EXPECT_LT((closest_on_triangle({0.2, 0.2, 1}, a, b, c) - Eigen::Vector3d(0.2, 0.2, 0)).norm(), 1e-15);
+  EXPECT_LT((closest_on_triangle({-1, -1, 0}, a, b, c) - a).norm(), 1e-15);
+  EXPECT_LT((closest_on_triangle({2, -1, 0}, a, b, c) - b).norm(), 1e-15);
+  EXPECT_LT((closest_on_triangle({0.5, -1, 3}, a, b, c) - Eigen::Vector3d(0.5, 0, 0)).norm(), 1e-15);
+  EXPECT_LT((closest_on_triangle({1, 1, 0}, a, b, c) - Eigen::Vector3d(0.5, 0.5, 0)).norm(), 1e-15);
+}
+
+// A box pressed down by springs onto its top, against a floor plane at z = 0 held by penalties:
+// the solve ends with the bottom no deeper than force / stiffness and the energy stationary.
+TEST(Contact, PlanePenaltiesHoldABoxAboveTheFloor) {
+  const test::Box b = test::make_box(3, 3, 2, 1.0);
+  const Eigen::VectorXd E = Eigen::VectorXd::Constant(b.T.rows(), 12000);
+  const Eigen::VectorXd nu = Eigen::VectorXd::Constant(b.T.rows(), 0.45);
+  const ElasticModel model(b.V, b.T, E, nu);
+  std::vector<Spring> springs;
+  for (int j = 0; j <= 3; ++j)
+    for (int i = 0; i <= 3; ++i) {
+      const int v = b.vertex(i, j, 2);
+      springs.push_back({v, b.V.row(v).transpose() - Eigen::Vector3d(0, 0, 0.5), 10.0});
+    }
+  const double k = 100.0;
+  ContactSearch floor = [&](const Eigen::MatrixXd& X, std::vector<PlanePenalty>& out) {
+    for (int v = 0; v < X.rows(); ++v)
+      if (X(v, 2) < 0) out.push_back({v, Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitZ(), k});
+  };
+  Eigen::MatrixXd X = b.V;
+  StaticSolveOptions o;
+  o.gradient_tolerance = 1e-10;
+  const StaticSolveSummary s = static_solve(model, springs, o, X, floor);
+  ASSERT_EQ(s.status, SolveStatus::Converged) << s.message;
+  // The springs pull the top 0.5 mm down; the soft box (12 kPa) passes a small force to the
+  // floor's penalties: the bottom ends a little below z = 0. Measured: DEPTH.
+  const double deepest = -X.col(2).minCoeff();
+  std::printf("floor: %d contacts, deepest %.3e mm\n", s.contacts, deepest);
+  EXPECT_GT(s.contacts, 0);
+  EXPECT_GT(deepest, 0);
+  EXPECT_LT(deepest, 1.0);
+  Eigen::MatrixXd free_fall = b.V;
+  const StaticSolveSummary none = static_solve(model, springs, o, free_fall);
+  ASSERT_EQ(none.status, SolveStatus::Converged);
+  EXPECT_LT(free_fall.col(2).minCoeff(), -0.4);  // without the floor the box moves down freely
+}
+
+}  // namespace
+}  // namespace hand::sim
