@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cstdint>
 #include <limits>
 #include <string>
 #include <utility>
@@ -51,16 +52,48 @@ void check_positions(const Eigen::MatrixXd& X, int nv) {
                 std::to_string(X.cols()) + ", the mesh has " + std::to_string(nv) + " vertices");
 }
 
-// Runs f(t) over every tet, the colours in order, the tets of a colour in parallel.
+// Runs f(t) over every tet: the colours in order, the chunks of a colour in parallel, the tets
+// of a chunk in order.
 template <class PerTet>
-void for_each_tet_colored(const std::vector<int>& order, const std::vector<int>& start,
-                          PerTet&& f) {
-  for (std::size_t c = 0; c + 1 < start.size(); ++c)
-    tbb::parallel_for(tbb::blocked_range<int>(start[c], start[c + 1], 64),
+void for_each_tet_colored(const std::vector<int>& order, const std::vector<int>& chunk_start,
+                          const std::vector<int>& color_start, PerTet&& f) {
+  for (std::size_t c = 0; c + 1 < color_start.size(); ++c)
+    tbb::parallel_for(tbb::blocked_range<int>(color_start[c], color_start[c + 1], 1),
                       [&](const tbb::blocked_range<int>& r) {
-                        for (int i = r.begin(); i < r.end(); ++i)
-                          f(order[static_cast<std::size_t>(i)]);
+                        for (int k = r.begin(); k < r.end(); ++k)
+                          for (int i = chunk_start[static_cast<std::size_t>(k)];
+                               i < chunk_start[static_cast<std::size_t>(k) + 1]; ++i)
+                            f(order[static_cast<std::size_t>(i)]);
                       });
+}
+
+// Tets in Morton order of their centroids (21 bits per axis over the bounding box): chunks of
+// consecutive tets in this order are compact, so a chunk's Hessian entries stay in cache.
+std::vector<int> spatial_order(const Eigen::MatrixXd& V, const Eigen::MatrixXi& T) {
+  const auto nt = static_cast<std::size_t>(T.rows());
+  std::vector<std::pair<std::uint64_t, int>> key(nt);
+  const Eigen::RowVector3d lo = V.colwise().minCoeff(), hi = V.colwise().maxCoeff();
+  const Eigen::RowVector3d scale = ((1 << 21) - 1) / (hi - lo).cwiseMax(1e-300).array();
+  auto spread = [](std::uint64_t v) {  // bit i -> bit 3 i
+    v &= 0x1fffff;
+    v = (v | v << 32) & 0x1f00000000ffffULL;
+    v = (v | v << 16) & 0x1f0000ff0000ffULL;
+    v = (v | v << 8) & 0x100f00f00f00f00fULL;
+    v = (v | v << 4) & 0x10c30c30c30c30c3ULL;
+    v = (v | v << 2) & 0x1249249249249249ULL;
+    return v;
+  };
+  for (std::size_t t = 0; t < nt; ++t) {
+    Eigen::RowVector3d c = Eigen::RowVector3d::Zero();
+    for (int k = 0; k < 4; ++k) c += V.row(T(static_cast<Eigen::Index>(t), k));
+    const Eigen::RowVector3d q = ((0.25 * c - lo).array() * scale.array()).round();
+    const auto code = [&](int a) { return spread(static_cast<std::uint64_t>(q(a))) << a; };
+    key[t] = {code(0) | code(1) | code(2), static_cast<int>(t)};
+  }
+  std::sort(key.begin(), key.end());
+  std::vector<int> order(nt);
+  for (std::size_t i = 0; i < nt; ++i) order[i] = key[i].second;
+  return order;
 }
 
 Eigen::VectorXd cell_column(const TetMesh& m, const std::string& name) {
@@ -93,39 +126,62 @@ std::pair<Eigen::VectorXd, Eigen::VectorXd> materials_of(const TetMesh& m) {
 }  // namespace
 
 ElasticModel::ElasticModel(const Eigen::MatrixXd& V, const Eigen::MatrixXi& T,
-                           const Eigen::VectorXd& E, const Eigen::VectorXd& nu)
+                           const Eigen::VectorXd& E, const Eigen::VectorXd& nu,
+                           double volume_weight)
     : num_vertices_(static_cast<int>(V.rows())), T_(T), rest_(precompute_rest(V, T, E, nu)) {
-  build_schedule();
+  for (TetRest& r : rest_) r.volume_weight = volume_weight;
+  build_schedule(V);
   build_pattern();
 }
 
-ElasticModel::ElasticModel(const TetMesh& mesh)
-    : ElasticModel(mesh.V, mesh.T, materials_of(mesh).first, materials_of(mesh).second) {}
+ElasticModel::ElasticModel(const TetMesh& mesh, double volume_weight)
+    : ElasticModel(mesh.V, mesh.T, materials_of(mesh).first, materials_of(mesh).second,
+                   volume_weight) {}
 
-void ElasticModel::build_schedule() {
-  // Greedy colouring in tet order: the smallest colour none of the tet's vertices has yet.
-  const auto nt = static_cast<int>(T_.rows());
+void ElasticModel::build_schedule(const Eigen::MatrixXd& V) {
+  // Chunks of consecutive tets in Morton order, at most 256 and about #T / 512 tets each (a
+  // size that depends on the mesh only, not on the thread count), greedily coloured in that
+  // order: a chunk gets the smallest colour that no chunk sharing one of its vertices has.
+  const std::vector<int> order = spatial_order(V, T_);
+  const int nt = static_cast<int>(T_.rows());
+  const int size = std::clamp(nt / 512, 1, 256);
+  const int nchunks = (nt + size - 1) / size;
   std::vector<std::vector<int>> vertex_colors(static_cast<std::size_t>(num_vertices_));
-  std::vector<int> color(static_cast<std::size_t>(nt)), stamp;
+  std::vector<int> chunk_color(static_cast<std::size_t>(nchunks)), stamp;
   int ncolors = 0;
-  for (int t = 0; t < nt; ++t) {
-    for (int k = 0; k < 4; ++k)
-      for (int c : vertex_colors[static_cast<std::size_t>(T_(t, k))]) {
-        if (c >= static_cast<int>(stamp.size())) stamp.resize(static_cast<std::size_t>(c) + 1, -1);
-        stamp[static_cast<std::size_t>(c)] = t;
-      }
+  for (int k = 0; k < nchunks; ++k) {
+    const int begin = k * size, end = std::min(nt, begin + size);
+    for (int i = begin; i < end; ++i)
+      for (int v = 0; v < 4; ++v)
+        for (int c : vertex_colors[static_cast<std::size_t>(T_(order[i], v))]) {
+          if (c >= static_cast<int>(stamp.size()))
+            stamp.resize(static_cast<std::size_t>(c) + 1, -1);
+          stamp[static_cast<std::size_t>(c)] = k;
+        }
     int c = 0;
-    while (c < static_cast<int>(stamp.size()) && stamp[static_cast<std::size_t>(c)] == t) ++c;
-    color[static_cast<std::size_t>(t)] = c;
+    while (c < static_cast<int>(stamp.size()) && stamp[static_cast<std::size_t>(c)] == k) ++c;
+    chunk_color[static_cast<std::size_t>(k)] = c;
     ncolors = std::max(ncolors, c + 1);
-    for (int k = 0; k < 4; ++k) vertex_colors[static_cast<std::size_t>(T_(t, k))].push_back(c);
+    for (int i = begin; i < end; ++i)
+      for (int v = 0; v < 4; ++v) {
+        std::vector<int>& vc = vertex_colors[static_cast<std::size_t>(T_(order[i], v))];
+        if (vc.empty() || vc.back() != c) vc.push_back(c);
+      }
   }
+  // Chunks sorted by colour (stable: Morton order within a colour), tets laid out chunk by chunk.
   color_start_.assign(static_cast<std::size_t>(ncolors) + 1, 0);
-  for (int c : color) ++color_start_[static_cast<std::size_t>(c) + 1];
+  for (int c : chunk_color) ++color_start_[static_cast<std::size_t>(c) + 1];
   for (int c = 0; c < ncolors; ++c) color_start_[c + 1] += color_start_[c];
-  color_order_.resize(static_cast<std::size_t>(nt));
+  std::vector<int> chunks(static_cast<std::size_t>(nchunks));
   std::vector<int> next(color_start_.begin(), color_start_.end() - 1);
-  for (int t = 0; t < nt; ++t) color_order_[static_cast<std::size_t>(next[color[t]]++)] = t;
+  for (int k = 0; k < nchunks; ++k) chunks[static_cast<std::size_t>(next[chunk_color[k]]++)] = k;
+  tet_order_.clear();
+  tet_order_.reserve(static_cast<std::size_t>(nt));
+  chunk_start_.assign(1, 0);
+  for (int k : chunks) {
+    for (int i = k * size; i < std::min(nt, (k + 1) * size); ++i) tet_order_.push_back(order[i]);
+    chunk_start_.push_back(static_cast<int>(tet_order_.size()));
+  }
 }
 
 void ElasticModel::build_pattern() {
@@ -176,7 +232,7 @@ double ElasticModel::energy_gradient(const Eigen::MatrixXd& X, Eigen::VectorXd& 
   check_positions(X, num_vertices_);
   g.setZero(3 * num_vertices_);
   std::vector<double> e(rest_.size());
-  for_each_tet_colored(color_order_, color_start_, [&](int t) {
+  for_each_tet_colored(tet_order_, chunk_start_, color_start_, [&](int t) {
     Eigen::Matrix<double, 12, 1> gt;
     e[static_cast<std::size_t>(t)] =
         tet_energy_gradient(tet_positions(X, T_, t), rest_[static_cast<std::size_t>(t)], gt);
@@ -199,12 +255,13 @@ double ElasticModel::energy_gradient_hessian(const Eigen::MatrixXd& X, Eigen::Ve
   g.setZero(3 * num_vertices_);
   std::vector<double> e(rest_.size());
   const LocalEntries& local = local_entries();
-  for_each_tet_colored(color_order_, color_start_, [&](int t) {
+  for_each_tet_colored(tet_order_, chunk_start_, color_start_, [&](int t) {
     Eigen::Matrix<double, 12, 1> gt;
     Eigen::Matrix<double, 12, 12> Ht;
-    e[static_cast<std::size_t>(t)] = tet_energy_gradient_hessian(
-        tet_positions(X, T_, t), rest_[static_cast<std::size_t>(t)], gt, Ht);
-    if (project) project_psd(Ht);
+    const auto& r = rest_[static_cast<std::size_t>(t)];
+    const Eigen::Matrix<double, 3, 4> x = tet_positions(X, T_, t);
+    e[static_cast<std::size_t>(t)] = project ? tet_energy_gradient_psd_hessian(x, r, gt, Ht)
+                                             : tet_energy_gradient_hessian(x, r, gt, Ht);
     for (int k = 0; k < 4; ++k) g.segment<3>(3 * T_(t, k)) += gt.segment<3>(3 * k);
     const int* pos = positions_.data() + static_cast<std::size_t>(t) * 78;
     for (std::size_t k = 0; k < 78; ++k) values[pos[k]] += Ht(local[k].first, local[k].second);

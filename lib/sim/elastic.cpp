@@ -2,6 +2,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/LU>
+#include <Eigen/SVD>
 #include <cmath>
 #include <limits>
 #include <string>
@@ -89,16 +90,17 @@ Kinematics kinematics(const Eigen::Matrix<double, 3, 4>& x, const TetRest& r) {
   return k;
 }
 
-// The volume term v(J) = lambda/2 (J - 1)^2 + b(J) and its first two derivatives. b is the
-// collapse barrier (volume_barrier): without it StVK's energy stays finite as a tet is
-// flattened, and a strongly compressed crease collapses to J = 0, where the line search
-// cannot move any more.
+// The volume term w v(J), v(J) = lambda/2 (J - 1)^2 + b(J), and its first two derivatives
+// (w = TetRest::volume_weight). b is the collapse barrier (kBarrierJ): without it StVK's
+// energy stays finite as a tet is flattened, and a strongly compressed crease collapses to
+// J = 0, where the line search cannot move any more.
 struct Volume {
   double v, d1, d2;
 };
-Volume volume_term(double J, const Lame& m) {
-  Volume t{0.5 * m.lambda * (J - 1) * (J - 1), m.lambda * (J - 1), m.lambda};
-  const double j0 = kBarrierJ, kappa = m.lambda;
+Volume volume_term(double J, const TetRest& r) {
+  const double lambda = r.lame.lambda, w = r.volume_weight;
+  Volume t{0.5 * lambda * (J - 1) * (J - 1), lambda * (J - 1), lambda};
+  const double j0 = kBarrierJ, kappa = lambda;
   if (J < j0 && J > 0) {
     const double d = J - j0, l = std::log(J / j0);
     t.v += -kappa * d * d * l;
@@ -107,68 +109,174 @@ Volume volume_term(double J, const Lame& m) {
   } else if (J <= 0) {
     t.v = std::numeric_limits<double>::infinity();
   }
-  return t;
+  return {w * t.v, w * t.d1, w * t.d2};
 }
 
-double density(const Kinematics& k, const Lame& m) {
-  return m.mu * k.E.squaredNorm() + 0.5 * m.lambda * k.trE * k.trE + volume_term(k.J, m).v;
+double density(const Kinematics& k, const TetRest& r) {
+  const Lame& m = r.lame;
+  return m.mu * k.E.squaredNorm() + 0.5 * m.lambda * k.trE * k.trE + volume_term(k.J, r).v;
 }
 
 // g = V0 P Dm^-T for x1..x3, g0 = -(g1 + g2 + g3).
 void gradient(const Kinematics& k, const TetRest& r, Eigen::Matrix<double, 12, 1>& g) {
-  const Eigen::Matrix3d P = k.F * k.S + volume_term(k.J, r.lame).d1 * k.cof;
+  const Eigen::Matrix3d P = k.F * k.S + volume_term(k.J, r).d1 * k.cof;
   const Eigen::Matrix3d G = r.volume * P * r.Dm_inv.transpose();
   g.segment<3>(0) = -G.rowwise().sum();
   for (int a = 0; a < 3; ++a) g.segment<3>(3 * (a + 1)) = G.col(a);
 }
 
-// d2psi/dF2 (9 by 9, vec column-major: index 3 j + i for F(i, j)), column by column as dP
-// of the unit direction dF = e_i e_j^T.
-Eigen::Matrix<double, 9, 9> stress_derivative(const Kinematics& k, const Lame& m) {
-  Eigen::Matrix<double, 9, 9> A;
-  const Eigen::Matrix3d& F = k.F;
-  const Volume vol = volume_term(k.J, m);
-  for (int j = 0; j < 3; ++j)
-    for (int i = 0; i < 3; ++i) {
-      Eigen::Matrix3d dF = Eigen::Matrix3d::Zero();
-      dF(i, j) = 1;
-      const Eigen::Matrix3d dE = 0.5 * (dF.transpose() * F + F.transpose() * dF);
-      Eigen::Matrix3d dcof;
-      dcof.col(0) = dF.col(1).cross(F.col(2)) + F.col(1).cross(dF.col(2));
-      dcof.col(1) = dF.col(2).cross(F.col(0)) + F.col(2).cross(dF.col(0));
-      dcof.col(2) = dF.col(0).cross(F.col(1)) + F.col(0).cross(dF.col(1));
-      const Eigen::Matrix3d dP =
-          dF * k.S + F * (2 * m.mu * dE + m.lambda * dE.trace() * Eigen::Matrix3d::Identity()) +
-          vol.d2 * k.cof(i, j) * k.cof + vol.d1 * dcof;
-      A.col(3 * j + i) = Eigen::Map<const Eigen::Matrix<double, 9, 1>>(dP.data());
-    }
-  return 0.5 * (A + A.transpose());  // symmetric up to rounding; make it exact
+// [v]x, the cross-product matrix: [v]x w = v x w.
+Eigen::Matrix3d cross_matrix(const Eigen::Vector3d& v) {
+  Eigen::Matrix3d M;
+  M << 0, -v(2), v(1), v(2), 0, -v(0), -v(1), v(0), 0;
+  return M;
 }
 
-// B = d vec(F) / dx (9 by 12): F(i, j) = sum_a x_a(i) Bm(a, j), Bm rows: -(sum of Dm^-1 rows),
-// then the rows of Dm^-1.
-Eigen::Matrix<double, 9, 12> dF_dx(const Eigen::Matrix3d& Dm_inv) {
+// d2psi/dF2 (9 by 9, vec column-major: index 3 j + i for F(i, j)) in closed form,
+// A(3j+i, 3l+k) = dP_ij / dF_kl =
+//   delta_ik S_lj + mu ((F F^T)_ik delta_jl + F_il F_kj) + lambda F_ij F_kl
+//   + v''(J) cof_ij cof_kl + v'(J) d2J/dF_ij dF_kl,
+// (v the weighted volume term) where d2J/dF2 has 3 by 3 blocks (j, l) = -eps_jlm [f_m]x.
+// Every term is symmetric as computed, so A is exactly symmetric.
+Eigen::Matrix<double, 9, 9> stress_derivative(const Kinematics& k, const TetRest& r) {
+  const Eigen::Matrix3d& F = k.F;
+  const double mu = r.lame.mu, lambda = r.lame.lambda;
+  const Volume vol = volume_term(k.J, r);
+  const Eigen::Map<const Eigen::Matrix<double, 9, 1>> f(F.data()), c(k.cof.data());
+  Eigen::Matrix<double, 9, 9> A = lambda * f * f.transpose() + vol.d2 * c * c.transpose();
+  const Eigen::Matrix3d FFt = mu * F * F.transpose();
+  for (int l = 0; l < 3; ++l)
+    for (int j = 0; j < 3; ++j) {
+      auto block = A.block<3, 3>(3 * j, 3 * l);
+      block.noalias() += (mu * F.col(l)) * F.col(j).transpose();
+      block.diagonal().array() += k.S(l, j);
+      if (j == l) block += FFt;
+    }
+  const double h = vol.d1;
+  for (int j = 0; j < 3; ++j) {
+    const int l = (j + 1) % 3, m = (j + 2) % 3;
+    const Eigen::Matrix3d Hm = h * cross_matrix(F.col(m));
+    A.block<3, 3>(3 * j, 3 * l) -= Hm;
+    A.block<3, 3>(3 * l, 3 * j) += Hm;
+  }
+  return A;
+}
+
+// Rows of Bm, the 4 by 3 matrix with F = [x0 .. x3] Bm: -(sum of Dm^-1 rows), then the rows
+// of Dm^-1. B = d vec(F) / dx is Bm^T (x) I3, so B(3j+i, 3a+i) = Bm(a, j).
+Eigen::Matrix<double, 4, 3> shape_gradients(const Eigen::Matrix3d& Dm_inv) {
   Eigen::Matrix<double, 4, 3> Bm;
   Bm.row(0) = -Dm_inv.colwise().sum();
   Bm.bottomRows<3>() = Dm_inv;
-  Eigen::Matrix<double, 9, 12> B = Eigen::Matrix<double, 9, 12>::Zero();
-  for (int a = 0; a < 4; ++a)
-    for (int j = 0; j < 3; ++j)
-      for (int i = 0; i < 3; ++i) B(3 * j + i, 3 * a + i) = Bm(a, j);
-  return B;
+  return Bm;
+}
+
+// H = V0 B^T A B through B's Kronecker structure: C = A B column block by column block, then
+// block (a, b) of H = V0 sum_j Bm(a, j) C(block row j, block column b), for a <= b and
+// mirrored; the diagonal blocks symmetrized (H exactly symmetric).
+void hessian_from_stress_derivative(const Eigen::Matrix<double, 9, 9>& A, const TetRest& r,
+                                    Eigen::Matrix<double, 12, 12>& H) {
+  const Eigen::Matrix<double, 4, 3> Bm = shape_gradients(r.Dm_inv);
+  Eigen::Matrix<double, 9, 12> C;
+  for (int b = 0; b < 4; ++b)
+    C.block<9, 3>(0, 3 * b).noalias() = r.volume * (Bm(b, 0) * A.block<9, 3>(0, 0) +
+                                                    Bm(b, 1) * A.block<9, 3>(0, 3) +
+                                                    Bm(b, 2) * A.block<9, 3>(0, 6));
+  for (int b = 0; b < 4; ++b)
+    for (int a = 0; a <= b; ++a) {
+      const Eigen::Matrix3d Hab = Bm(a, 0) * C.block<3, 3>(0, 3 * b) +
+                                  Bm(a, 1) * C.block<3, 3>(3, 3 * b) +
+                                  Bm(a, 2) * C.block<3, 3>(6, 3 * b);
+      if (a == b) {
+        H.block<3, 3>(3 * a, 3 * a) = 0.5 * (Hab + Hab.transpose());
+      } else {
+        H.block<3, 3>(3 * a, 3 * b) = Hab;
+        H.block<3, 3>(3 * b, 3 * a) = Hab.transpose();
+      }
+    }
+}
+
+// d2psi/dF2 projected to PSD through its analytic eigensystem (Teran, Sifakis, Irving and
+// Fedkiw 2005, "Robust quasistatic finite elements and flesh simulation", sec. 5; Smith, de
+// Goes and Kim 2019, "Analytic eigensystems for isotropic distortion energies"). With the
+// rotation-variant SVD F = U diag(s) V^T (U, V rotations), psi is a function of s,
+//   psi(s) = mu/4 sum (s_i^2 - 1)^2 + lambda/8 (sum s_i^2 - 3)^2 + v(s1 s2 s3)  (v: volume_term),
+// and the 9 eigenvectors are vec(U D V^T): D = diag(q) for the eigenvectors q of the 3 by 3
+// Hessian of psi(s), and D = (e_i e_j^T +- e_j e_i^T) / sqrt 2 for each pair i < j, with the
+// eigenvalues (psi_i - psi_j) / (s_i - s_j) ("flip", +) and (psi_i + psi_j) / (s_i + s_j)
+// ("twist", -), here in closed form without a division (k the third index):
+//   flip  = mu (s_i^2 + s_i s_j + s_j^2 - 1) + lambda/2 (|s|^2 - 3) - v'(J) s_k,
+//   twist = mu (s_i^2 - s_i s_j + s_j^2 - 1) + lambda/2 (|s|^2 - 3) + v'(J) s_k.
+// A is left alone when no eigenvalue is negative; else A = sum over the positive eigenvalues
+// l of l v v^T.
+void project_stress_derivative(const Kinematics& k, const TetRest& r,
+                               Eigen::Matrix<double, 9, 9>& A) {
+  const double mu = r.lame.mu, lambda = r.lame.lambda;
+  const Volume vol = volume_term(k.J, r);
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(k.F, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d U = svd.matrixU(), V = svd.matrixV();
+  Eigen::Vector3d s = svd.singularValues();
+  if (U.determinant() < 0) {
+    U.col(2) *= -1;
+    s(2) *= -1;
+  }
+  if (V.determinant() < 0) {
+    V.col(2) *= -1;
+    s(2) *= -1;
+  }
+  const double J = s.prod(), base = 0.5 * lambda * (s.squaredNorm() - 3);
+  // d2psi/ds2: diagonal mu (3 s_i^2 - 1) + base + lambda s_i^2 + v'' (s_j s_k)^2, off the
+  // diagonal lambda s_i s_j + (v'' J + v') s_k.
+  Eigen::Matrix3d Hs;
+  for (int i = 0; i < 3; ++i) {
+    const int j = (i + 1) % 3, m = (i + 2) % 3;
+    Hs(i, i) = mu * (3 * s(i) * s(i) - 1) + base + lambda * s(i) * s(i) +
+               vol.d2 * s(j) * s(j) * s(m) * s(m);
+    Hs(j, m) = Hs(m, j) = lambda * s(j) * s(m) + (vol.d2 * J + vol.d1) * s(i);
+  }
+  // Pairs (i, j) with k the third index: i = (k + 1) % 3, j = (k + 2) % 3.
+  Eigen::Vector3d flip, twist;
+  for (int c = 0; c < 3; ++c) {
+    const double si = s((c + 1) % 3), sj = s((c + 2) % 3);
+    flip(c) = mu * (si * si + si * sj + sj * sj - 1) + base - vol.d1 * s(c);
+    twist(c) = mu * (si * si - si * sj + sj * sj - 1) + base + vol.d1 * s(c);
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(Hs);
+  if (es.eigenvalues().minCoeff() >= 0 && flip.minCoeff() >= 0 && twist.minCoeff() >= 0) return;
+  // W's columns: sqrt(l) vec(U D V^T) for the positive eigenvalues l; A = W W^T.
+  // vec(u_a v_b^T)(3 j + i) = U(i, a) V(j, b).
+  auto outer = [&](int a, int b) {
+    Eigen::Matrix<double, 9, 1> v;
+    for (int j = 0; j < 3; ++j) v.segment<3>(3 * j) = U.col(a) * V(j, b);
+    return v;
+  };
+  Eigen::Matrix<double, 9, 9> W = Eigen::Matrix<double, 9, 9>::Zero();
+  for (int e = 0; e < 3; ++e) {
+    const double l = es.eigenvalues()(e);
+    if (l <= 0) continue;
+    const Eigen::Vector3d q = std::sqrt(l) * es.eigenvectors().col(e);
+    W.col(e) = q(0) * outer(0, 0) + q(1) * outer(1, 1) + q(2) * outer(2, 2);
+  }
+  for (int c = 0; c < 3; ++c) {
+    const int i = (c + 1) % 3, j = (c + 2) % 3;
+    const Eigen::Matrix<double, 9, 1> ij = outer(i, j), ji = outer(j, i);
+    if (flip(c) > 0) W.col(3 + c) = std::sqrt(0.5 * flip(c)) * (ij + ji);
+    if (twist(c) > 0) W.col(6 + c) = std::sqrt(0.5 * twist(c)) * (ij - ji);
+  }
+  A.noalias() = W.lazyProduct(W.transpose());
 }
 
 }  // namespace
 
 double tet_energy(const Eigen::Matrix<double, 3, 4>& x, const TetRest& rest) {
-  return rest.volume * density(kinematics(x, rest), rest.lame);
+  return rest.volume * density(kinematics(x, rest), rest);
 }
 
 double tet_energy_gradient(const Eigen::Matrix<double, 3, 4>& x, const TetRest& rest,
                            Eigen::Matrix<double, 12, 1>& g) {
   const Kinematics k = kinematics(x, rest);
   gradient(k, rest, g);
-  return rest.volume * density(k, rest.lame);
+  return rest.volume * density(k, rest);
 }
 
 double tet_energy_gradient_hessian(const Eigen::Matrix<double, 3, 4>& x, const TetRest& rest,
@@ -176,10 +284,19 @@ double tet_energy_gradient_hessian(const Eigen::Matrix<double, 3, 4>& x, const T
                                    Eigen::Matrix<double, 12, 12>& H) {
   const Kinematics k = kinematics(x, rest);
   gradient(k, rest, g);
-  const Eigen::Matrix<double, 9, 12> B = dF_dx(rest.Dm_inv);
-  H.noalias() = rest.volume * (B.transpose() * (stress_derivative(k, rest.lame) * B));
-  H = 0.5 * (H + H.transpose()).eval();
-  return rest.volume * density(k, rest.lame);
+  hessian_from_stress_derivative(stress_derivative(k, rest), rest, H);
+  return rest.volume * density(k, rest);
+}
+
+double tet_energy_gradient_psd_hessian(const Eigen::Matrix<double, 3, 4>& x, const TetRest& rest,
+                                       Eigen::Matrix<double, 12, 1>& g,
+                                       Eigen::Matrix<double, 12, 12>& H) {
+  const Kinematics k = kinematics(x, rest);
+  gradient(k, rest, g);
+  Eigen::Matrix<double, 9, 9> A = stress_derivative(k, rest);
+  project_stress_derivative(k, rest, A);
+  hessian_from_stress_derivative(A, rest, H);
+  return rest.volume * density(k, rest);
 }
 
 void project_psd(Eigen::Matrix<double, 12, 12>& H) {

@@ -69,13 +69,15 @@ Eigen::MatrixXd central_difference(const Mat34& x, Function f) {
   return D;
 }
 
-// Measured over 20 random tets (deformations up to 0.5 of the unit size), h = 1e-5: gradient
-// 4.0e-10, Hessian 2.1e-10 at worst; 1e-6 leaves room for FD noise on other seeds and tets.
+// Measured over 40 random tets (deformations up to 0.5 of the unit size), both materials (the
+// paper's, volume_weight 1, and plain StVK, 0), h = 1e-5: gradient 1.0e-9, Hessian 2.1e-10 at
+// worst; 1e-6 leaves room for FD noise on other seeds and tets.
 TEST(ElasticTet, GradientMatchesCentralDifferences) {
   std::mt19937 rng(14);
   double worst = 0;
-  for (int trial = 0; trial < 20; ++trial) {
-    const RandomTet t = random_tet(rng, 0.5);
+  for (int trial = 0; trial < 40; ++trial) {
+    RandomTet t = random_tet(rng, 0.5);
+    t.rest.volume_weight = trial % 2;
     Vec12 g;
     tet_energy_gradient(t.x, t.rest, g);
     const Eigen::MatrixXd fd = central_difference(t.x, [&](const Mat34& x) {
@@ -90,8 +92,9 @@ TEST(ElasticTet, GradientMatchesCentralDifferences) {
 TEST(ElasticTet, HessianMatchesCentralDifferences) {
   std::mt19937 rng(41);
   double worst = 0;
-  for (int trial = 0; trial < 20; ++trial) {
-    const RandomTet t = random_tet(rng, 0.5);
+  for (int trial = 0; trial < 40; ++trial) {
+    RandomTet t = random_tet(rng, 0.5);
+    t.rest.volume_weight = trial % 2;
     Vec12 g;
     Mat12 H;
     const double e = tet_energy_gradient_hessian(t.x, t.rest, g, H);
@@ -106,6 +109,23 @@ TEST(ElasticTet, HessianMatchesCentralDifferences) {
   }
   std::printf("Hessian vs FD: worst relative error %.2e\n", worst);
   EXPECT_LT(worst, 1e-6);
+}
+
+// volume_weight 0 is Saint-Venant–Kirchhoff as other codes write it: mu |E|^2 + lambda/2 tr(E)^2.
+TEST(ElasticTet, VolumeWeightZeroIsPlainStVK) {
+  std::mt19937 rng(23);
+  for (int trial = 0; trial < 10; ++trial) {
+    RandomTet t = random_tet(rng, 0.5);
+    const Eigen::Matrix3d F = deformation_gradient(t.x, t.rest.Dm_inv);
+    const Eigen::Matrix3d E = 0.5 * (F.transpose() * F - Eigen::Matrix3d::Identity());
+    const double stvk = t.rest.volume * (t.rest.lame.mu * E.squaredNorm() +
+                                         0.5 * t.rest.lame.lambda * E.trace() * E.trace());
+    const double J = F.determinant();
+    const double volume = t.rest.volume * 0.5 * t.rest.lame.lambda * (J - 1) * (J - 1);
+    EXPECT_NEAR(tet_energy(t.x, t.rest), stvk + volume, 1e-13 * (stvk + volume));
+    t.rest.volume_weight = 0;
+    EXPECT_NEAR(tet_energy(t.x, t.rest), stvk, 1e-13 * stvk);
+  }
 }
 
 TEST(ElasticTet, ZeroAtRestAndUnderRigidMotion) {
@@ -166,6 +186,76 @@ TEST(ElasticPsd, LeavesPsdMatrixUnchanged) {
   EXPECT_LT((P - A).norm(), 1e-12 * A.norm());
 }
 
+// B = d vec(F) / dx (9 by 12), B(3j+i, 3a+i) = Bm(a, j), written out independently of
+// lib/sim/elastic.cpp.
+Eigen::Matrix<double, 9, 12> dF_dx(const Eigen::Matrix3d& Dm_inv) {
+  Eigen::Matrix<double, 4, 3> Bm;
+  Bm.row(0) = -Dm_inv.colwise().sum();
+  Bm.bottomRows<3>() = Dm_inv;
+  Eigen::Matrix<double, 9, 12> B = Eigen::Matrix<double, 9, 12>::Zero();
+  for (int a = 0; a < 4; ++a)
+    for (int j = 0; j < 3; ++j)
+      for (int i = 0; i < 3; ++i) B(3 * j + i, 3 * a + i) = Bm(a, j);
+  return B;
+}
+
+// The analytic projection of d2psi/dF2 against a numerical one: A recovered from the exact
+// Hessian (B has full row rank 9: A = B^+T H B^+ / V0), its negative eigenvalues clamped by
+// SelfAdjointEigenSolver, V0 B^T A_+ B. Measured over 40 tets (both materials, strong
+// deformations, half of them compressed, 14 of them indefinite): 7.3e-15 at worst.
+TEST(ElasticPsd, AnalyticProjectionEqualsNumericalOne) {
+  std::mt19937 rng(77);
+  double worst = 0;
+  int indefinite = 0;
+  for (int trial = 0; trial < 40; ++trial) {
+    RandomTet t = random_tet(rng, trial % 4 < 2 ? 0.2 : 0.5);
+    t.rest.volume_weight = trial % 2;
+    if (trial % 4 < 2) t.x.row(trial % 3) *= 0.6;  // compressed: indefinite
+    Vec12 g, g_psd;
+    Mat12 H, H_psd;
+    const double e = tet_energy_gradient_hessian(t.x, t.rest, g, H);
+    EXPECT_EQ(tet_energy_gradient_psd_hessian(t.x, t.rest, g_psd, H_psd), e);
+    EXPECT_EQ(g_psd, g);
+    const Eigen::Matrix<double, 9, 12> B = dF_dx(t.rest.Dm_inv);
+    const Eigen::Matrix<double, 12, 9> B_pinv = B.transpose() * (B * B.transpose()).inverse();
+    Eigen::Matrix<double, 9, 9> A = B_pinv.transpose() * H * B_pinv / t.rest.volume;
+    A = 0.5 * (A + A.transpose()).eval();
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 9, 9>> es(A);
+    if (es.eigenvalues().minCoeff() < -1e-12 * A.norm()) ++indefinite;
+    const Eigen::Matrix<double, 9, 9> A_psd = es.eigenvectors() *
+                                              es.eigenvalues().cwiseMax(0.0).asDiagonal() *
+                                              es.eigenvectors().transpose();
+    const Mat12 expected = t.rest.volume * B.transpose() * A_psd * B;
+    worst = std::max(worst, relative_error(H_psd, expected));
+    EXPECT_EQ(H_psd, H_psd.transpose());
+    EXPECT_GE(Eigen::SelfAdjointEigenSolver<Mat12>(H_psd).eigenvalues().minCoeff(),
+              -1e-12 * H_psd.norm());
+  }
+  std::printf("analytic vs numerical projection: worst relative error %.2e, %d of 40 indefinite\n",
+              worst, indefinite);
+  EXPECT_GT(indefinite, 10);
+  EXPECT_LT(worst, 1e-10);
+}
+
+// Where d2psi/dF2 is positive definite (a uniform stretch by 1.2 after a rotation: every flip
+// and twist value positive), the PSD Hessian is the exact one, bit for bit.
+TEST(ElasticPsd, PositiveDefiniteElementKeepsItsHessian) {
+  std::mt19937 rng(8);
+  for (int trial = 0; trial < 10; ++trial) {
+    RandomTet t = random_tet(rng, 0.0);
+    t.rest.volume_weight = trial % 2;
+    const Eigen::Matrix3d R =
+        Eigen::AngleAxisd(0.7 * trial, Eigen::Vector3d(1, -2, trial).normalized())
+            .toRotationMatrix();
+    const Mat34 x = 1.2 * R * t.X;
+    Vec12 g;
+    Mat12 H, H_psd;
+    tet_energy_gradient_hessian(x, t.rest, g, H);
+    tet_energy_gradient_psd_hessian(x, t.rest, g, H_psd);
+    EXPECT_EQ(H_psd, H);
+  }
+}
+
 TEST(ElasticTet, PrecomputeRejectsDegenerateAndInvertedTets) {
   Eigen::MatrixXd V(4, 3);
   V << 0, 0, 0, 1, 0, 0, 0, 1, 0, 0, 0, 1;
@@ -207,8 +297,7 @@ TEST(ElasticAssembly, GradientAndHessianAreSumsOverTets) {
     for (int k = 0; k < 4; ++k) x.col(k) = d.X.row(d.box.T(t, k)).transpose();
     Vec12 g;
     Mat12 H;
-    e_sum += tet_energy_gradient_hessian(x, model.rest()[static_cast<std::size_t>(t)], g, H);
-    project_psd(H);
+    e_sum += tet_energy_gradient_psd_hessian(x, model.rest()[static_cast<std::size_t>(t)], g, H);
     for (int a = 0; a < 4; ++a) {
       g_sum.segment<3>(3 * d.box.T(t, a)) += g.segment<3>(3 * a);
       for (int b = 0; b < 4; ++b)
@@ -257,8 +346,10 @@ TEST(ElasticAssembly, UniformStretchGivesAnalyticStress) {
 }
 
 TEST(ElasticAssembly, RefillIsDeterministic) {
-  const DeformedBox d(8, 8, 8);  // 3072 tets: colours of ~100 tets, several tasks each
+  const DeformedBox d(8, 8, 8);  // 3072 tets: 512 chunks of 6, several per colour
   const ElasticModel model(d.box.V, d.box.T, d.E, d.nu);
+  EXPECT_EQ(model.num_chunks(), 512);
+  EXPECT_GT(model.num_chunks(), 4 * model.num_colors());
   Eigen::VectorXd g1, g2;
   Eigen::SparseMatrix<double> H1, H2;
   model.energy_gradient_hessian(d.X, g1, H1, true);
@@ -268,6 +359,23 @@ TEST(ElasticAssembly, RefillIsDeterministic) {
   EXPECT_EQ(g1, g2);  // one thread against all: the same bits
   ASSERT_EQ(H1.nonZeros(), H2.nonZeros());
   for (Eigen::Index k = 0; k < H1.nonZeros(); ++k) ASSERT_EQ(H1.valuePtr()[k], H2.valuePtr()[k]);
+}
+
+// ElasticModel's volume_weight reaches every tet: 0 gives the plain StVK energy.
+TEST(ElasticAssembly, VolumeWeightZeroIsPlainStVK) {
+  const DeformedBox d;
+  const ElasticModel paper(d.box.V, d.box.T, d.E, d.nu), stvk(d.box.V, d.box.T, d.E, d.nu, 0);
+  double expected = 0;
+  for (Eigen::Index t = 0; t < d.box.T.rows(); ++t) {
+    Mat34 x;
+    for (int k = 0; k < 4; ++k) x.col(k) = d.X.row(d.box.T(t, k)).transpose();
+    TetRest r = paper.rest()[static_cast<std::size_t>(t)];
+    EXPECT_EQ(stvk.rest()[static_cast<std::size_t>(t)].volume_weight, 0);
+    r.volume_weight = 0;
+    expected += tet_energy(x, r);
+  }
+  EXPECT_NEAR(stvk.energy(d.X), expected, 1e-13 * expected);
+  EXPECT_GT(paper.energy(d.X), 1.01 * expected);  // the volume term is there by default
 }
 
 TEST(ElasticAssembly, FromTetMeshFields) {
