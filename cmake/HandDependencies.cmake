@@ -51,6 +51,14 @@ add_library(hand_cholmod INTERFACE)
 target_include_directories(hand_cholmod SYSTEM INTERFACE ${CHOLMOD_INCLUDE_DIR})
 target_link_libraries(hand_cholmod INTERFACE ${CHOLMOD_LIBRARY} ${SUITESPARSE_CONFIG_LIBRARY})
 
+# libblas.so.3 first among a program's libraries (hand::core links this before anything
+# else): Ceres' exported target names ATLAS's libf77blas.so.3, which then comes before the
+# libblas.so.3 that CHOLMOD needs, so that CHOLMOD's dgemm_/dsyrk_/dtrsm_ bind to ATLAS at run
+# time whatever the libblas.so.3 alternative is. With OpenBLAS (2 threads) as that alternative
+# the factorizations of bench sim-hand-pip30 take half the time.
+add_library(hand_blas_first INTERFACE)
+target_link_libraries(hand_blas_first INTERFACE "-Wl,--push-state,--no-as-needed,-lblas,--pop-state")
+
 if(HAND_BUILD_TESTS)
   find_package(GTest REQUIRED)
 endif()

@@ -5,7 +5,8 @@ add_library(mrihand_core STATIC)
 add_library(hand::core ALIAS mrihand_core)
 target_include_directories(mrihand_core PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/include>)
-target_link_libraries(mrihand_core PUBLIC Eigen3::Eigen Threads::Threads nlohmann_json::nlohmann_json)
+target_link_libraries(mrihand_core PUBLIC hand_blas_first Eigen3::Eigen Threads::Threads
+  nlohmann_json::nlohmann_json)
 
 configure_file(${PROJECT_SOURCE_DIR}/include/hand/core/config.h.in
                ${PROJECT_BINARY_DIR}/include/hand/core/config.h @ONLY)
