@@ -11,6 +11,7 @@ packages=(
   libcgal-dev libtet1.5-dev libvtk9-dev libceres-dev libopenmesh-dev libeigen3-dev
   libflann-dev libopenimageio-dev openimageio-tools libsuitesparse-dev libtbb-dev
   libcli11-dev nlohmann-json3-dev libgtest-dev libnifti2-dev
+  libopenblas0-pthread  # CHOLMOD through the libblas.so.3 alternative: 2x faster than ATLAS
   python3  # the command-line tests write corrupt fixtures and check JSON with it
 )
 
