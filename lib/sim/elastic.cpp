@@ -266,6 +266,17 @@ void project_stress_derivative(const Kinematics& k, const TetRest& r,
   A.noalias() = W.lazyProduct(W.transpose());
 }
 
+// Energy, gradient and Hessian, with d2psi/dF2 projected to PSD when `psd` is set.
+double energy_gradient_hessian(const Eigen::Matrix<double, 3, 4>& x, const TetRest& rest, bool psd,
+                               Eigen::Matrix<double, 12, 1>& g, Eigen::Matrix<double, 12, 12>& H) {
+  const Kinematics k = kinematics(x, rest);
+  gradient(k, rest, g);
+  Eigen::Matrix<double, 9, 9> A = stress_derivative(k, rest);
+  if (psd) project_stress_derivative(k, rest, A);
+  hessian_from_stress_derivative(A, rest, H);
+  return rest.volume * density(k, rest);
+}
+
 }  // namespace
 
 double tet_energy(const Eigen::Matrix<double, 3, 4>& x, const TetRest& rest) {
@@ -282,21 +293,13 @@ double tet_energy_gradient(const Eigen::Matrix<double, 3, 4>& x, const TetRest& 
 double tet_energy_gradient_hessian(const Eigen::Matrix<double, 3, 4>& x, const TetRest& rest,
                                    Eigen::Matrix<double, 12, 1>& g,
                                    Eigen::Matrix<double, 12, 12>& H) {
-  const Kinematics k = kinematics(x, rest);
-  gradient(k, rest, g);
-  hessian_from_stress_derivative(stress_derivative(k, rest), rest, H);
-  return rest.volume * density(k, rest);
+  return energy_gradient_hessian(x, rest, false, g, H);
 }
 
 double tet_energy_gradient_psd_hessian(const Eigen::Matrix<double, 3, 4>& x, const TetRest& rest,
                                        Eigen::Matrix<double, 12, 1>& g,
                                        Eigen::Matrix<double, 12, 12>& H) {
-  const Kinematics k = kinematics(x, rest);
-  gradient(k, rest, g);
-  Eigen::Matrix<double, 9, 9> A = stress_derivative(k, rest);
-  project_stress_derivative(k, rest, A);
-  hessian_from_stress_derivative(A, rest, H);
-  return rest.volume * density(k, rest);
+  return energy_gradient_hessian(x, rest, true, g, H);
 }
 
 void project_psd(Eigen::Matrix<double, 12, 12>& H) {
