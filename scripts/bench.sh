@@ -4,8 +4,10 @@
 # "skimage", hseg's per-bone random walks side by side with scikit-image's random_walker on the
 # same problems (hand_bench_seg export + scripts/bench_skimage.py; bones: the space-separated
 # names in $HAND_BENCH_SKIMAGE_BONES, default all 27), and as case "open3d" hreg's ICP side by
-# side with Open3D's registration_icp (hand_bench_reg export + scripts/bench_open3d.py), and
-# with "tetwild" in the filter htet's tets beside fTetWild's (scripts/bench_tetwild.py).
+# side with Open3D's registration_icp (hand_bench_reg export + scripts/bench_open3d.py), with
+# "tetwild" in the filter htet's tets beside fTetWild's (scripts/bench_tetwild.py), and with
+# "pbat" in the filter lib/sim's Newton solve beside pbatoolkit's, both plain StVK
+# (hand_bench_sim export + scripts/bench_pbat.py).
 #   Usage: scripts/bench.sh [RUNS] [CASE-FILTER-REGEX]
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -58,6 +60,11 @@ peer open3d "$build/bench/hand_bench_reg" bench_open3d.py open3d
 if [[ "$filter" == *tetwild* ]]; then
   peer tetwild "$build/bench/hand_bench_tet" bench_tetwild.py pytetwild
 fi
+# lib/sim's quasi-static Newton solve against pbatoolkit's, same mesh, springs and energy
+# (plain StVK): only when the filter names "pbat" (pbatoolkit takes about 3 minutes).
+if [[ "$filter" == *pbat* ]]; then
+  peer pbat "$build/bench/hand_bench_sim" bench_pbat.py pbatoolkit
+fi
 # Median seconds and median peak memory per (stage, size); the quality of the last run.
 python3 - "$raw" "$runs" <<'PY'
 import json, statistics, sys
@@ -87,6 +94,11 @@ if [[ -s "$peer_txt.tetwild" ]]; then
   echo
   echo "htet's tets vs fTetWild (pytetwild), same skin and bone surfaces:"
   grep -v '^{' "$peer_txt.tetwild"
+fi
+if [[ -s "$peer_txt.pbat" ]]; then
+  echo
+  echo "lib/sim vs pbatoolkit, quasi-static Newton, plain StVK, same mesh and springs (one run each):"
+  grep -v '^{' "$peer_txt.pbat"
 fi
 if [[ -s "$peer_txt.open3d" ]]; then
   echo
