@@ -111,7 +111,40 @@ TEST(ElasticTet, HessianMatchesCentralDifferences) {
   EXPECT_LT(worst, 1e-6);
 }
 
-// volume_weight 0 is Saint-Venant–Kirchhoff as other codes write it: mu |E|^2 + lambda/2 tr(E)^2.
+// Inside the collapse barrier (J < kBarrierJ): a tet flattened along one axis to J in
+// [0.12, 0.2]. Measured: gradient 1.4e-8, Hessian 3.9e-8 at worst (h = 1e-5; the barrier's
+// log makes the differences noisier).
+TEST(ElasticTet, BarrierMatchesCentralDifferences) {
+  std::mt19937 rng(31);
+  double worst_g = 0, worst_H = 0;
+  for (int trial = 0; trial < 20; ++trial) {
+    RandomTet t = random_tet(rng, 0.1);
+    const double J0 = deformation_gradient(t.x, t.rest.Dm_inv).determinant();
+    t.x.row(trial % 3) *= (0.12 + 0.004 * trial) / J0;  // F's row scales: J = 0.12 .. 0.2
+    const double J = deformation_gradient(t.x, t.rest.Dm_inv).determinant();
+    ASSERT_GT(J, 0.1);
+    ASSERT_LT(J, kBarrierJ);
+    Vec12 g;
+    Mat12 H;
+    tet_energy_gradient_hessian(t.x, t.rest, g, H);
+    const Eigen::MatrixXd fd_g = central_difference(t.x, [&](const Mat34& x) {
+      return Eigen::VectorXd::Constant(1, tet_energy(x, t.rest));
+    });
+    const Eigen::MatrixXd fd_H = central_difference(t.x, [&](const Mat34& x) {
+      Vec12 gx;
+      tet_energy_gradient(x, t.rest, gx);
+      return Eigen::VectorXd(gx);
+    });
+    worst_g = std::max(worst_g, relative_error(g, fd_g.transpose()));
+    worst_H = std::max(worst_H, relative_error(H, fd_H));
+  }
+  std::printf("barrier vs FD: gradient %.2e, Hessian %.2e at worst\n", worst_g, worst_H);
+  EXPECT_LT(worst_g, 1e-6);
+  EXPECT_LT(worst_H, 1e-6);
+}
+
+// volume_weight 0 is Saint-Venant–Kirchhoff as other codes write it: mu |E|^2 + lambda/2 tr(E)^2;
+// 1 adds the volume term and, below kBarrierJ, the barrier.
 TEST(ElasticTet, VolumeWeightZeroIsPlainStVK) {
   std::mt19937 rng(23);
   for (int trial = 0; trial < 10; ++trial) {
@@ -120,8 +153,10 @@ TEST(ElasticTet, VolumeWeightZeroIsPlainStVK) {
     const Eigen::Matrix3d E = 0.5 * (F.transpose() * F - Eigen::Matrix3d::Identity());
     const double stvk = t.rest.volume * (t.rest.lame.mu * E.squaredNorm() +
                                          0.5 * t.rest.lame.lambda * E.trace() * E.trace());
-    const double J = F.determinant();
-    const double volume = t.rest.volume * 0.5 * t.rest.lame.lambda * (J - 1) * (J - 1);
+    const double J = F.determinant(), lambda = t.rest.lame.lambda;
+    const double barrier =
+        J < kBarrierJ ? -lambda * (J - kBarrierJ) * (J - kBarrierJ) * std::log(J / kBarrierJ) : 0;
+    const double volume = t.rest.volume * (0.5 * lambda * (J - 1) * (J - 1) + barrier);
     EXPECT_NEAR(tet_energy(t.x, t.rest), stvk + volume, 1e-13 * (stvk + volume));
     t.rest.volume_weight = 0;
     EXPECT_NEAR(tet_energy(t.x, t.rest), stvk, 1e-13 * stvk);
@@ -201,16 +236,18 @@ Eigen::Matrix<double, 9, 12> dF_dx(const Eigen::Matrix3d& Dm_inv) {
 
 // The analytic projection of d2psi/dF2 against a numerical one: A recovered from the exact
 // Hessian (B has full row rank 9: A = B^+T H B^+ / V0), its negative eigenvalues clamped by
-// SelfAdjointEigenSolver, V0 B^T A_+ B. Measured over 40 tets (both materials, strong
-// deformations, half of them compressed, 14 of them indefinite): 7.3e-15 at worst.
+// SelfAdjointEigenSolver, V0 B^T A_+ B. Measured over 48 tets (both materials, strong
+// deformations, half of them compressed, 8 inside the barrier, 20 indefinite): 1e-14 at worst.
 TEST(ElasticPsd, AnalyticProjectionEqualsNumericalOne) {
   std::mt19937 rng(77);
   double worst = 0;
   int indefinite = 0;
-  for (int trial = 0; trial < 40; ++trial) {
+  for (int trial = 0; trial < 48; ++trial) {
     RandomTet t = random_tet(rng, trial % 4 < 2 ? 0.2 : 0.5);
     t.rest.volume_weight = trial % 2;
     if (trial % 4 < 2) t.x.row(trial % 3) *= 0.6;  // compressed: indefinite
+    if (trial >= 40)  // inside the barrier: J = 0.15
+      t.x.row(trial % 3) *= 0.15 / deformation_gradient(t.x, t.rest.Dm_inv).determinant();
     Vec12 g, g_psd;
     Mat12 H, H_psd;
     const double e = tet_energy_gradient_hessian(t.x, t.rest, g, H);
@@ -231,7 +268,7 @@ TEST(ElasticPsd, AnalyticProjectionEqualsNumericalOne) {
     EXPECT_GE(Eigen::SelfAdjointEigenSolver<Mat12>(H_psd).eigenvalues().minCoeff(),
               -1e-12 * H_psd.norm());
   }
-  std::printf("analytic vs numerical projection: worst relative error %.2e, %d of 40 indefinite\n",
+  std::printf("analytic vs numerical projection: worst relative error %.2e, %d of 48 indefinite\n",
               worst, indefinite);
   EXPECT_GT(indefinite, 10);
   EXPECT_LT(worst, 1e-10);
