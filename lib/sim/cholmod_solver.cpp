@@ -99,6 +99,8 @@ void CholmodSolver::solve(const Eigen::VectorXd& b, Eigen::VectorXd& x) {
   cholmod_free_dense(&X, &impl_->common);
 }
 
+long CholmodSolver::analyzed_size() const { return impl_->L ? static_cast<long>(impl_->L->n) : 0; }
+
 double CholmodSolver::factor_nonzeros() const {
   return impl_->L ? impl_->common.lnz : 0.0;
 }

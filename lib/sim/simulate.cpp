@@ -103,6 +103,7 @@ struct Simulator::Impl {
   std::unique_ptr<BoneCollider> bones;
   std::unique_ptr<SkinCollider> skin;
   skin::SkinWeights weights;  // harmonic bone weights of the tet vertices (the predictor)
+  std::unique_ptr<CholmodSolver> chol;  // kept across frames: the analysis is done once
   std::vector<std::vector<int>> neighbours;  // tet-mesh edges per vertex
   std::vector<char> held;                    // constrained vertices
 
@@ -176,7 +177,7 @@ struct Simulator::Impl {
   }
 };
 
-Simulator::Simulator(const SimInputs& in, const SimOptions& o) : impl_(new Impl{in, o, nullptr, nullptr, nullptr, {}, {}, {}}) {
+Simulator::Simulator(const SimInputs& in, const SimOptions& o) : impl_(new Impl{in, o, nullptr, nullptr, nullptr, {}, std::make_unique<CholmodSolver>(), {}, {}}) {
   try {
     impl_->model = std::make_unique<ElasticModel>(in.mesh);
   } catch (const Error& e) {
@@ -249,7 +250,7 @@ FrameResult Simulator::solve(const rig::Angles& from, const rig::Angles& to, Eig
     B = bones(blend(from, to, static_cast<double>(s) / r.continuation_steps));
     if (m.o.predict) m.predict(B_from, B, X);
     const std::vector<Spring> springs = bone_springs(m.in.constraints, B, m.o.spring);
-    r.solve = static_solve(*m.model, springs, m.o.solve, X, contacts);
+    r.solve = static_solve(*m.model, springs, m.o.solve, X, contacts, m.chol.get());
     r.newton_iterations += r.solve.iterations;
     r.factorize_seconds += r.solve.factorize_seconds;
     r.assemble_seconds += r.solve.assemble_seconds;

@@ -163,7 +163,7 @@ double spring_energy(const Eigen::MatrixXd& X, const std::vector<Spring>& spring
 
 StaticSolveSummary static_solve(const ElasticModel& model, const std::vector<Spring>& springs,
                                 const StaticSolveOptions& o, Eigen::MatrixXd& X,
-                                const ContactSearch& contacts) {
+                                const ContactSearch& contacts, CholmodSolver* solver) {
   const auto t0 = Clock::now();
   StaticSolveSummary s;
   if (X.rows() != model.num_vertices() || X.cols() != 3)
@@ -184,7 +184,8 @@ StaticSolveSummary static_solve(const ElasticModel& model, const std::vector<Spr
   Evaluation ev;
   std::vector<PlanePenalty> penalties;
   Eigen::SparseMatrix<double> H;
-  CholmodSolver chol;
+  CholmodSolver local;
+  CholmodSolver& chol = solver ? *solver : local;
   Eigen::VectorXd d;
   Eigen::MatrixXd X_new;
   for (;; ++s.iterations) {
@@ -207,7 +208,7 @@ StaticSolveSummary static_solve(const ElasticModel& model, const std::vector<Spr
     if (s.iterations >= o.max_iterations)
       return finish(SolveStatus::MaxIterations,
                     "no convergence in " + std::to_string(o.max_iterations) + " iterations");
-    if (s.iterations == 0) {
+    if (chol.analyzed_size() != H.rows()) {  // the pattern is the model's: once per solver
       t = Clock::now();
       chol.analyze(H);
       s.analyze_seconds = since(t);

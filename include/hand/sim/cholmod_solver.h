@@ -34,6 +34,8 @@ class CholmodSolver {
 
   /// Why the last factorize() failed, empty after a success.
   const std::string& message() const { return message_; }
+  /// The order of the analyzed matrix, 0 before analyze().
+  long analyzed_size() const;
   /// Nonzeros of the factor L (after analyze()).
   double factor_nonzeros() const;
 

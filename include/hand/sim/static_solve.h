@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "hand/sim/assemble.h"
+#include "hand/sim/cholmod_solver.h"
 #include "hand/sim/contact.h"
 
 namespace hand::sim {
@@ -85,8 +86,10 @@ double spring_energy(const Eigen::MatrixXd& X, const std::vector<Spring>& spring
 /// does not converge is a status, not an exception.
 /// @param[in]     contacts optional: penalties re-found every iteration (PlanePenalty's energy
 ///                          joins W; convergence is judged with them)
+/// @param[in,out] solver   optional: a solver kept across calls on one model, whose symbolic
+///                          analysis is then done once (0.7-0.9 s at 150-200k tets), not per call
 StaticSolveSummary static_solve(const ElasticModel& model, const std::vector<Spring>& springs,
                                 const StaticSolveOptions& options, Eigen::MatrixXd& X,
-                                const ContactSearch& contacts = {});
+                                const ContactSearch& contacts = {}, CholmodSolver* solver = nullptr);
 
 }  // namespace hand::sim
