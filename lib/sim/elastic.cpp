@@ -100,7 +100,7 @@ struct Volume {
 Volume volume_term(double J, const TetRest& r) {
   const double lambda = r.lame.lambda, w = r.volume_weight;
   Volume t{0.5 * lambda * (J - 1) * (J - 1), lambda * (J - 1), lambda};
-  const double j0 = kBarrierJ, kappa = lambda;
+  const double j0 = kBarrierJ, kappa = std::max(lambda, kBarrierStiffness);
   if (J < j0 && J > 0) {
     const double d = J - j0, l = std::log(J / j0);
     t.v += -kappa * d * d * l;

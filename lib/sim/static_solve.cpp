@@ -184,6 +184,7 @@ StaticSolveSummary static_solve(const ElasticModel& model, const std::vector<Spr
   Evaluation ev;
   std::vector<PlanePenalty> penalties;
   Eigen::SparseMatrix<double> H;
+  bool previous_still = false;
   CholmodSolver local;
   CholmodSolver& chol = solver ? *solver : local;
   Eigen::VectorXd d;
@@ -229,14 +230,19 @@ StaticSolveSummary static_solve(const ElasticModel& model, const std::vector<Spr
     const double moved = (X_new - X).rowwise().norm().maxCoeff();
     X.swap(X_new);
     s.min_J = model.min_jacobian(X);
-    if (o.function_tolerance > 0 && moved <= o.step_tolerance) {
+    if (o.function_tolerance > 0) {
+      // Stationary: this step changed W by at most function_tolerance |W| and either moved no
+      // vertex by more than step_tolerance or followed another such step (a vertex at the edge
+      // of contact swapping planes makes a 2-cycle at the rounding floor of |g|).
       const double e = total_energy(model, springs, penalties, X);
-      if (std::abs(ev.energy - e) <= o.function_tolerance * std::abs(e)) {
+      const bool still = std::abs(ev.energy - e) <= o.function_tolerance * std::abs(e);
+      if (still && (moved <= o.step_tolerance || previous_still)) {
         ++s.iterations;
         s.energy = e;
         return finish(SolveStatus::Converged, "stationary: the last step moved at most " + fixed(moved, 7) +
                                                   " mm and changed the energy by " + std::to_string(ev.energy - e));
       }
+      previous_still = still;
     }
     log::verbose("newton " + std::to_string(s.iterations) + ": |g| " + std::to_string(s.gradient_norm) + ", E " +
                  std::to_string(ev.energy) + ", " + std::to_string(s.contacts) + " contacts, step " +

@@ -19,7 +19,10 @@
 #include "hand/io/json.h"
 #include "hand/io/tet_io.h"
 #include "hand/sim/assemble.h"
+#include "hand/sim/simulate.h"
 #include "hand/sim/static_solve.h"
+#include "hand/rig/ik.h"
+#include "hand/io/mesh_io.h"
 #include "hand/tet/hand_tets.h"
 
 using namespace hand;
@@ -192,6 +195,56 @@ void export_problem(const fs::path& subject, const fs::path& out, double degrees
 
 }  // namespace
 
+// hsim's frame loop over the paper's thumb opposition (hrig ik --opposition: 2 s at 25 fps)
+// on a size case's mesh: median seconds and Newton iterations per frame, one factorization and
+// one assembly, contacts, peak memory.
+void run_opposition(const fs::path& subject, const SizeCase& c) {
+  const fs::path dir = tets(subject, size_mesh_name(c), size_options(c));
+  const sim::SimInputs in = sim::read_sim_inputs(dir.string(), (subject / "truth/rig.json").string(),
+                                                 (subject / "skeleton.json").string());
+  std::map<std::string, Eigen::MatrixXd> bones;
+  for (const rig::Bone& b : in.skeleton.bones) {
+    const fs::path m = subject / "truth/bones/p00/full" / (b.name + ".obj");
+    if (fs::exists(m)) bones[b.name] = io::read_mesh(m.string()).V;
+  }
+  rig::OppositionOptions oo;
+  oo.duration_s = 2;
+  std::vector<rig::Angles> frames;
+  rig::opposition_sequence(in.skeleton, in.rig, rig::fingertip_pads(in.skeleton, in.rig, bones), oo, frames);
+  const sim::Simulator simulator(in, sim::SimOptions());
+  Eigen::MatrixXd X = in.mesh.V;
+  rig::Angles from;
+  std::vector<double> seconds, iterations, factorize, assemble;
+  int converged = 0, self_contacts = 0;
+  double penetration = 0, self_penetration = 0;
+  Timer total;
+  for (const rig::Angles& to : frames) {
+    const sim::FrameResult r = simulator.solve(from, to, X);
+    from = to;
+    seconds.push_back(r.seconds);
+    iterations.push_back(r.newton_iterations);
+    if (r.factorizations) factorize.push_back(r.factorize_seconds / r.factorizations);
+    assemble.push_back(r.assemble_seconds / (r.factorizations + r.continuation_steps));
+    converged += r.converged;
+    self_contacts = std::max(self_contacts, r.self_contacts);
+    penetration = std::max(penetration, r.max_penetration_mm);
+    self_penetration = std::max(self_penetration, r.max_self_penetration_mm);
+  }
+  auto median = [](std::vector<double> v) {
+    if (v.empty()) return 0.0;
+    std::sort(v.begin(), v.end());
+    return v[v.size() / 2];
+  };
+  char q[400];
+  std::snprintf(q, sizeof q,
+                "%d of %zu frames converged; per frame (median): %.0f Newton steps, %.2f s; per step: factorize "
+                "%.3f s, assemble %.3f s; bone penetration <= %.3f mm, skin %.3f mm, up to %d self contacts; "
+                "whole run %.0f s",
+                converged, frames.size(), median(iterations), median(seconds), median(factorize), median(assemble),
+                penetration, self_penetration, self_contacts, total.seconds());
+  bench::report("sim opposition", mesh_size(in.mesh) + ", thumb opposition 2 s at 25 fps", median(seconds), q);
+}
+
 int main(int argc, char** argv) {
   // Named by their tet counts on the cached phantom (38,464, 55,419, 97,318, 206,150). No
   // coarser case: the thin tissue over the bones keeps htet's mesh above about 33k tets (TetGen
@@ -203,7 +256,7 @@ int main(int argc, char** argv) {
                             {"sim-size-200k", 2.125, 0.425, 2.125}};
   const bool is_export = (argc == 3 || argc == 4) && !std::strcmp(argv[1], "export");
   if (!is_export && (argc != 2 || !std::strcmp(argv[1], "--list"))) {
-    std::printf("sim-hand-pip30\n");
+    std::printf("sim-hand-pip30\nsim-opposition-40k\nsim-opposition-100k\n");
     for (const SizeCase& c : sizes) std::printf("%s\n", c.name);
     return argc == 2 ? 0 : 1;
   }
@@ -216,6 +269,10 @@ int main(int argc, char** argv) {
   try {
     if (is_export) {
       export_problem(subject, argv[2], argc == 4 ? std::atof(argv[3]) : kExportDegrees);
+      return 0;
+    }
+    if (!std::strcmp(argv[1], "sim-opposition-40k") || !std::strcmp(argv[1], "sim-opposition-100k")) {
+      run_opposition(subject, sizes[argv[1][15] == '4' ? 0 : 2]);
       return 0;
     }
     if (!std::strcmp(argv[1], "sim-hand-pip30")) {

@@ -49,13 +49,16 @@ Eigen::Matrix3d deformation_gradient(const Eigen::Matrix<double, 3, 4>& x,
 
 /// Below this J the collapse barrier acts (see tet_energy).
 constexpr double kBarrierJ = 0.25;
+/// The barrier's least stiffness (N/mm²): the soft creases' lambda (0.006) is too weak beside
+/// the 10 N/mm bone springs to keep a squeezed crease from flattening.
+constexpr double kBarrierStiffness = 4.0;
 
 /// Energy of one tet, \f$ W = V_0 \, \psi(F) \f$, with the paper's density and a barrier
 /// \f[ \psi(F) = \mu \|E\|_F^2 + \frac{\lambda}{2} (\operatorname{tr} E)^2
 ///              + w \left(\frac{\lambda}{2} (J - 1)^2 + b(J)\right), \quad
 ///   E = \tfrac12 (F^T F - I), \quad J = \det F, \f]
 /// w = TetRest::volume_weight (1 the paper's material, 0 plain StVK), and
-/// \f$ b(J) = -\lambda (J - \hat J)^2 \ln(J / \hat J) \f$ for \f$ 0 < J < \hat J \f$ = kBarrierJ,
+/// \f$ b(J) = -\kappa (J - \hat J)^2 \ln(J / \hat J) \f$, \f$ \kappa = \max(\lambda, \f$ kBarrierStiffness), for \f$ 0 < J < \hat J \f$ = kBarrierJ,
 /// 0 above (C2 at \f$ \hat J \f$, as IPC's barrier) and infinite at J <= 0. The paper's energy
 /// stays finite as a tet flattens, so StVK under strong compression (a flexed crease) collapses
 /// tets to J = 0; the barrier leaves every tet with J >= 0.25 exactly as the paper has it.

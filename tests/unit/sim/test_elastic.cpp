@@ -155,7 +155,8 @@ TEST(ElasticTet, VolumeWeightZeroIsPlainStVK) {
                                          0.5 * t.rest.lame.lambda * E.trace() * E.trace());
     const double J = F.determinant(), lambda = t.rest.lame.lambda;
     const double barrier =
-        J < kBarrierJ ? -lambda * (J - kBarrierJ) * (J - kBarrierJ) * std::log(J / kBarrierJ) : 0;
+        J < kBarrierJ ? -std::max(lambda, kBarrierStiffness) * (J - kBarrierJ) * (J - kBarrierJ) * std::log(J / kBarrierJ)
+                      : 0;
     const double volume = t.rest.volume * (0.5 * lambda * (J - 1) * (J - 1) + barrier);
     EXPECT_NEAR(tet_energy(t.x, t.rest), stvk + volume, 1e-13 * (stvk + volume));
     t.rest.volume_weight = 0;
