@@ -150,13 +150,13 @@ print(f"   {c['total']} constrained vertices, every bone: {not c['bones_without'
 PY
 echo "   tets: $subject/tet/hand.vtu (ParaView), constraints.json, summary.json"
 
-# 6. The soft tissue (hsim) over the start of hrig's thumb opposition, and the skinning
-# baseline (hskin) over all of it. hsim's large flexions are slow and not yet robust (issue
-# 14), so the demo simulates its first 0.2 s and reports what converged.
+# 6. The soft tissue (hsim) and the skinning baseline (hskin) over the start of hrig's thumb
+# opposition (its first 0.2 s: 5 frames at 25 fps; hsim's large flexions are slow and not yet
+# robust, issue 14). The run reports what converged.
 echo "-- hsim: quasi-static FEM of the soft tissue, thumb opposition frames 0-4 (0.2 s at 25 fps)"
-"$bin/hsim" --subject "$subject" --anim opposition --frames 0:5 --allow-unconverged --quiet \
-  --summary "$out/hsim.json"
-"$bin/hskin" --subject "$subject" --anim opposition --quiet --summary "$out/hskin.json"
+head -n 6 "$subject/anim/opposition.csv" > "$subject/anim/opposition-start.csv"
+"$bin/hsim" --subject "$subject" --anim opposition-start --allow-unconverged --quiet --summary "$out/hsim.json"
+"$bin/hskin" --subject "$subject" --anim opposition-start --quiet --summary "$out/hskin.json"
 python3 - "$out/hsim.json" "$out/hskin.json" <<'PY'
 import json, sys
 s = json.load(open(sys.argv[1]))["figures"]
@@ -164,8 +164,8 @@ k = json.load(open(sys.argv[2]))["figures"]
 print(f"   {s['frames'] - s['unconverged']} of {s['frames']} frames converged, {s['median_seconds_per_frame']:.1f} s and "
       f"{s['median_newton_iterations']:.0f} Newton steps a frame (factorization {s['median_factorize_seconds']:.2f} s), "
       f"no inverted tet: {s['inverted_tets'] == 0}, bone penetration <= {s['max_penetration_mm']:.3f} mm")
-print(f"   hskin (linear blend skinning, {k['frames']} frames): volume change up to "
+print(f"   hskin (linear blend skinning, same frames): volume change up to "
       f"{k['max_volume_change_percent']:.2f} %, skin up to {k['max_penetration_mm']:.2f} mm inside bones")
 PY
-echo "   frames: $subject/sim/opposition/ (hand.pvd for ParaView), $subject/skinning/opposition/"
+echo "   frames: $subject/sim/opposition-start/ (hand.pvd for ParaView), $subject/skinning/opposition-start/"
 echo "== results in $out"
