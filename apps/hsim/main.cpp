@@ -79,23 +79,28 @@ void report_figures(cli::Tool& tool, const sim::RunReport& r) {
 
 }  // namespace
 
-int main(int argc, char** argv) {
-  cli::Tool tool("hsim", "Quasi-static FEM simulation of the hand's soft tissue driven by joint angles");
+namespace {
+
+// The command line.
+struct Args {
   std::string subject, tet, rig, skeleton, anim, out, frames, embed;
   sim::RunOptions o;
   bool no_self = false, no_bone = false, allow_unconverged = false, no_vtu = false;
-  auto& app = tool.app();
-  app.add_option("--subject", subject, "Subject folder: tet/, rig/rig.json, skin/neutral.ply -> sim/<anim>/");
-  app.add_option("--anim", anim, "Joint angles: an animation CSV (time + DOF columns, degrees) or a poses CSV "
+};
+
+void add_options(CLI::App& app, Args& a) {
+  sim::RunOptions& o = a.o;
+  app.add_option("--subject", a.subject, "Subject folder: tet/, rig/rig.json, skin/neutral.ply -> sim/<anim>/");
+  app.add_option("--anim", a.anim, "Joint angles: an animation CSV (time + DOF columns, degrees) or a poses CSV "
                                  "(pose column: rig/angles.csv, truth/angles.csv)")
       ->required();
-  app.add_option("--tet", tet, "Explicit mode: htet's output folder");
-  app.add_option("--rig", rig, "rig.json (subject mode: default rig/rig.json)");
-  app.add_option("--skeleton", skeleton, "skeleton.json (explicit mode default: TET_DIR/../skeleton.json)");
-  app.add_option("--out", out, "Output folder (subject mode default: sim/<anim name>/; merged into)");
-  app.add_option("--frames", frames, "Frames A:B (0-based, B excluded; A: to the end): frame A is reached from "
+  app.add_option("--tet", a.tet, "Explicit mode: htet's output folder");
+  app.add_option("--rig", a.rig, "rig.json (subject mode: default rig/rig.json)");
+  app.add_option("--skeleton", a.skeleton, "skeleton.json (explicit mode default: TET_DIR/../skeleton.json)");
+  app.add_option("--out", a.out, "Output folder (subject mode default: sim/<anim name>/; merged into)");
+  app.add_option("--frames", a.frames, "Frames A:B (0-based, B excluded; A: to the end): frame A is reached from "
                                      "rest by load continuation, so chunks run as independent batch tasks");
-  app.add_option("--embed", embed, "Surface to carry through the frames (default: the neutral skin; explicit "
+  app.add_option("--embed", a.embed, "Surface to carry through the frames (default: the neutral skin; explicit "
                                    "mode: TET_DIR/outer.obj)");
   app.add_option("--spring", o.sim.spring, "Stiffness of the bone constraints, N/mm")
       ->capture_default_str()
@@ -103,8 +108,8 @@ int main(int argc, char** argv) {
   app.add_option("--contact-stiffness", o.sim.contact_stiffness, "Bone and skin contact penalty, N/mm")
       ->capture_default_str()
       ->check(CLI::Range(1e-6, 1e6));
-  app.add_flag("--no-self-collision", no_self, "No skin-skin contact");
-  app.add_flag("--no-bone-collision", no_bone, "No tissue-bone contact");
+  app.add_flag("--no-self-collision", a.no_self, "No skin-skin contact");
+  app.add_flag("--no-bone-collision", a.no_bone, "No tissue-bone contact");
   app.add_option("--tolerance", o.sim.solve.gradient_tolerance, "Newton stops at |g| <= this times |g| at its start")
       ->capture_default_str()
       ->check(CLI::Range(1e-14, 1.0));
@@ -119,10 +124,20 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::Range(0.1, 360.0));
   app.add_flag("--checkpoint", o.checkpoint, "Keep finished frames and resume a killed run from its last one");
-  app.add_flag("--allow-unconverged", allow_unconverged, "Exit 0 even when a frame did not converge");
+  app.add_flag("--allow-unconverged", a.allow_unconverged, "Exit 0 even when a frame did not converge");
   app.add_flag("--bones", o.bones, "Also bones/NAME/<bone>.obj per frame");
-  app.add_flag("--no-vtu", no_vtu, "No NAME.vtu per frame nor hand.pvd");
+  app.add_flag("--no-vtu", a.no_vtu, "No NAME.vtu per frame nor hand.pvd");
+}
 
+}  // namespace
+
+int main(int argc, char** argv) {
+  cli::Tool tool("hsim", "Quasi-static FEM simulation of the hand's soft tissue driven by joint angles");
+  Args args;
+  add_options(tool.app(), args);
+  std::string &subject = args.subject, &tet = args.tet, &rig = args.rig, &skeleton = args.skeleton, &anim = args.anim,
+              &out = args.out, &frames = args.frames, &embed = args.embed;
+  sim::RunOptions& o = args.o;
   return tool.run(argc, argv, [&]() -> int {
     if (subject.empty() == tet.empty()) {
       log::error("give --subject DIR, or --tet TET_DIR with --rig and --out (see --help)");
@@ -161,9 +176,9 @@ int main(int argc, char** argv) {
       log::error("--frames: expected A:B, A: or A with 0 <= A < B, got '" + frames + "'");
       return kExitUsage;
     }
-    o.sim.self_collision = !no_self;
-    o.sim.bone_collision = !no_bone;
-    o.vtu = !no_vtu;
+    o.sim.self_collision = !args.no_self;
+    o.sim.bone_collision = !args.no_bone;
+    o.vtu = !args.no_vtu;
     o.options_key = std::to_string(o.sim.spring) + "," + std::to_string(o.sim.contact_stiffness) + "," +
                     std::to_string(o.sim.self_collision) + std::to_string(o.sim.bone_collision) + "," +
                     std::to_string(o.sim.solve.gradient_tolerance) + "," +
@@ -184,7 +199,7 @@ int main(int argc, char** argv) {
                          " resumed), " + std::to_string(r.unconverged) + " not converged, " +
                          fixed(r.solved.empty() ? 0.0 : per_frame / r.solved.size(), 2) + " s per frame, in " +
                          fixed(total.seconds(), 1) + " s; wrote " + out);
-    if (r.unconverged && !allow_unconverged)
+    if (r.unconverged && !args.allow_unconverged)
       throw QualityError(std::to_string(r.unconverged) + " frames did not converge (see " + out +
                          "/frames.csv; --allow-unconverged to accept them)");
     return 0;

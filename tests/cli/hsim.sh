@@ -39,8 +39,8 @@ for r in rows:
           f"min J {float(r['min_J']):.3f}, penetration {float(r['max_penetration_mm']):.4f} mm, "
           f"volume {float(r['volume_change_percent']):+.3f} %")
     assert r["status"] == "converged" and int(r["inverted"]) == 0
-    # measured: at most 0.017 mm (frame 2), 0.138 % volume lost (frame 2)
-    assert float(r["max_penetration_mm"]) <= 0.03
+    # measured: at most 0.017 mm (frame 2), 0.138-0.159 % volume lost (frame 2)
+    assert float(r["max_penetration_mm"]) <= 0.026
     assert abs(float(r["volume_change_percent"])) <= 0.21
 PY
 for f in seq/f0000.obj seq/f0001.obj seq/f0002.obj seq/f0002.vtu seq/hand.pvd; do
@@ -59,8 +59,8 @@ a, b = verts(sys.argv[1]), verts(sys.argv[2])
 assert len(a) == len(b)
 d = [sum((x - y) ** 2 for x, y in zip(p, q)) ** 0.5 for p, q in zip(a, b)]
 print(f"chunk vs sequential: max {max(d):.2e} mm, mean {sum(d) / len(d):.2e} mm")
-# measured: max 2.4e-04 mm (the solves stop at |g| <= 1e-3 N)
-assert max(d) <= 1e-3
+# measured: max 0.9e-4 to 2.4e-4 mm over runs (the solves stop at |g| <= 1e-3 N)
+assert max(d) <= 3.6e-4
 PY
 [ -e chunk/frames-2-3.csv ] || fail "chunk/frames-2-3.csv missing"
 
