@@ -22,6 +22,9 @@ export_dir="$(mktemp -d)"
 trap 'rm -rf "$raw" "$peer_txt" "$peer_txt".* "$export_dir"' EXIT
 for prog in "$build"/bench/hand_bench_*; do
   for c in $("$prog" --list | grep -E "$filter"); do
+    # hsim over the thumb opposition: only when the filter names it (minutes per run, and it
+    # does not converge past its third frame yet: issue 14).
+    [[ "$c" == *opposition* && "$filter" != *opposition* ]] && continue
     for ((r = 0; r < runs; r++)); do
       "$prog" "$c" >> "$raw"
     done
