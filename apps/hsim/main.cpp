@@ -10,7 +10,6 @@
 #include "hand/core/progress.h"
 #include "hand/io/mesh_io.h"
 #include "hand/sim/run_animation.h"
-#include "hand/subject/subject.h"
 
 namespace fs = std::filesystem;
 using namespace hand;
@@ -139,39 +138,15 @@ int main(int argc, char** argv) {
               &out = args.out, &frames = args.frames, &embed = args.embed;
   sim::RunOptions& o = args.o;
   return tool.run(argc, argv, [&]() -> int {
-    if (subject.empty() == tet.empty()) {
-      log::error("give --subject DIR, or --tet TET_DIR with --rig and --out (see --help)");
+    sim::SimPaths paths{subject, tet, rig, skeleton, anim, out, embed};
+    const std::string usage = sim::resolve_sim_paths(paths, false);
+    if (!usage.empty()) {
+      log::error(usage);
       return kExitUsage;
     }
-    if (!subject.empty() && !fs::exists(anim) && fs::exists(subject::animation(subject, anim)))
-      anim = subject::animation(subject, anim).string();
-    const std::string anim_name = fs::path(anim).stem().string();
-    std::string surface_path = embed;
-    if (!subject.empty()) {
-      const subject::Path dir(subject);
-      if (!fs::is_directory(dir)) throw Error(subject, "no such subject folder");
-      tet = subject::tet_dir(dir).string();
-      if (rig.empty()) rig = subject::rig(dir).string();
-      if (skeleton.empty()) skeleton = subject::skeleton(dir).string();
-      if (surface_path.empty()) {
-        const subject::Path ply = subject::labelled_skin(dir);
-        surface_path = (fs::exists(ply) ? ply : subject::skin(dir)).string();
-      }
-      if (out.empty()) {
-        out = subject::sim_dir(dir, anim_name).string();
-        o.replace = frames.empty();
-      }
-      for (const std::string& p : {subject::tet_mesh(dir).string(), subject::tet_constraints(dir).string(), rig,
-                                   skeleton, surface_path})
-        subject::require(dir, p);
-    } else {
-      if (rig.empty() || out.empty()) {
-        log::error("explicit mode needs --tet, --rig and --out (see --help)");
-        return kExitUsage;
-      }
-      if (skeleton.empty()) skeleton = (fs::path(tet).parent_path() / "skeleton.json").string();
-      if (surface_path.empty()) surface_path = (fs::path(tet) / "outer.obj").string();
-    }
+    o.replace = paths.out_is_default && frames.empty();
+    const std::string& surface_path = paths.surface;
+    tet = paths.tet, rig = paths.rig, skeleton = paths.skeleton, anim = paths.anim, out = paths.out;
     if (!parse_frames(frames, o.first, o.end)) {
       log::error("--frames: expected A:B, A: or A with 0 <= A < B, got '" + frames + "'");
       return kExitUsage;

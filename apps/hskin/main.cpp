@@ -10,7 +10,6 @@
 #include "hand/core/log.h"
 #include "hand/core/progress.h"
 #include "hand/skin/skin_animation.h"
-#include "hand/subject/subject.h"
 
 namespace fs = std::filesystem;
 using namespace hand;
@@ -33,38 +32,14 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(0, 64));
 
   return tool.run(argc, argv, [&]() -> int {
-    if (subject.empty() == tet.empty()) {
-      log::error("give --subject DIR, or --tet TET_DIR with --rig and --out (see --help)");
+    sim::SimPaths paths{subject, tet, rig, skeleton, anim, out, embed};
+    const std::string usage = sim::resolve_sim_paths(paths, true);
+    if (!usage.empty()) {
+      log::error(usage);
       return kExitUsage;
     }
-    bool replace = false;
-    if (!subject.empty() && !fs::exists(anim) && fs::exists(subject::animation(subject, anim)))
-      anim = subject::animation(subject, anim).string();
-    if (!subject.empty()) {
-      const subject::Path dir(subject);
-      if (!fs::is_directory(dir)) throw Error(subject, "no such subject folder");
-      tet = subject::tet_dir(dir).string();
-      if (rig.empty()) rig = subject::rig(dir).string();
-      if (skeleton.empty()) skeleton = subject::skeleton(dir).string();
-      if (embed.empty()) {
-        const subject::Path ply = subject::labelled_skin(dir);
-        embed = (fs::exists(ply) ? ply : subject::skin(dir)).string();
-      }
-      if (out.empty()) {
-        out = subject::skinning_dir(dir, fs::path(anim).stem().string()).string();
-        replace = true;
-      }
-      for (const std::string& p : {subject::tet_mesh(dir).string(), subject::tet_constraints(dir).string(), rig,
-                                   skeleton, embed})
-        subject::require(dir, p);
-    } else {
-      if (rig.empty() || out.empty()) {
-        log::error("explicit mode needs --tet, --rig and --out (see --help)");
-        return kExitUsage;
-      }
-      if (skeleton.empty()) skeleton = (fs::path(tet).parent_path() / "skeleton.json").string();
-      if (embed.empty()) embed = (fs::path(tet) / "outer.obj").string();
-    }
+    const bool replace = paths.out_is_default;
+    tet = paths.tet, rig = paths.rig, skeleton = paths.skeleton, anim = paths.anim, out = paths.out, embed = paths.surface;
     Timer total;
     const sim::SimInputs in = sim::read_sim_inputs(tet, rig, skeleton);
     const rig::Animation animation = sim::load_checked_animation(anim, in.skeleton, in.rig);

@@ -15,6 +15,7 @@
 #include "hand/mesh/mesh_query.h"
 #include "hand/sim/contact.h"
 #include "hand/skin/lbs.h"
+#include "hand/subject/subject.h"
 
 namespace hand::sim {
 namespace fs = std::filesystem;
@@ -258,9 +259,11 @@ FrameResult Simulator::solve(const rig::Angles& from, const rig::Angles& to, Eig
     r.factorizations += r.solve.iterations;
     r.converged = r.converged && r.solve.status == SolveStatus::Converged;
   }
-  Eigen::VectorXd J, psi;
-  tet_fields(X, J, psi);
-  r.inverted = static_cast<int>((J.array() <= 0).count());
+  if (!(r.solve.min_J > 0)) {  // the line search keeps every J > 0: counted only if not
+    Eigen::VectorXd J, psi;
+    tet_fields(X, J, psi);
+    r.inverted = static_cast<int>((J.array() <= 0).count());
+  }
   std::vector<PlanePenalty> found;
   if (m.bones) r.max_penetration_mm = m.bones->detect(X, B, m.o.contact_stiffness, found).max_depth_mm;
   if (m.skin) {
@@ -270,6 +273,37 @@ FrameResult Simulator::solve(const rig::Angles& from, const rig::Angles& to, Eig
   }
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;
+}
+
+// ------------------------------------------------------------------ paths
+
+std::string resolve_sim_paths(SimPaths& p, bool skinning) {
+  if (p.subject.empty() == p.tet.empty()) return "give --subject DIR, or --tet TET_DIR with --rig and --out (see --help)";
+  if (p.subject.empty()) {
+    if (p.rig.empty() || p.out.empty()) return "explicit mode needs --tet, --rig and --out (see --help)";
+    if (p.skeleton.empty()) p.skeleton = (fs::path(p.tet).parent_path() / "skeleton.json").string();
+    if (p.surface.empty()) p.surface = (fs::path(p.tet) / "outer.obj").string();
+    return "";
+  }
+  const subject::Path dir(p.subject);
+  if (!fs::is_directory(dir)) throw Error(p.subject, "no such subject folder");
+  if (!fs::exists(p.anim) && fs::exists(subject::animation(dir, p.anim))) p.anim = subject::animation(dir, p.anim).string();
+  p.tet = subject::tet_dir(dir).string();
+  if (p.rig.empty()) p.rig = subject::rig(dir).string();
+  if (p.skeleton.empty()) p.skeleton = subject::skeleton(dir).string();
+  if (p.surface.empty()) {
+    const subject::Path ply = subject::labelled_skin(dir);
+    p.surface = (fs::exists(ply) ? ply : subject::skin(dir)).string();
+  }
+  if (p.out.empty()) {
+    const std::string name = fs::path(p.anim).stem().string();
+    p.out = (skinning ? subject::skinning_dir(dir, name) : subject::sim_dir(dir, name)).string();
+    p.out_is_default = true;
+  }
+  for (const std::string& f :
+       {subject::tet_mesh(dir).string(), subject::tet_constraints(dir).string(), p.rig, p.skeleton, p.surface})
+    subject::require(dir, f);
+  return "";
 }
 
 // ------------------------------------------------------------------ animations

@@ -98,6 +98,20 @@ class Simulator {
   std::unique_ptr<Impl> impl_;
 };
 
+/// The input and output paths of hsim and hskin, as given on the command line; empty: default.
+struct SimPaths {
+  std::string subject, tet, rig, skeleton, anim, out, surface;
+  bool out_is_default = false;  ///< `out` was made from the subject (a folder the stage owns)
+};
+
+/// Fills the defaults. Subject mode: tet/, rig/rig.json, skeleton.json, skin/neutral.ply (or
+/// .obj), an animation name looked up as anim/NAME.csv, and `out` = sim/<anim>/ (hsim) or
+/// skinning/<anim>/ (hskin, `skinning`); each input required (subject::require names its
+/// maker). Explicit mode: TET_DIR/../skeleton.json and TET_DIR/outer.obj.
+/// @return a usage error to print (exit 1), empty when the paths are complete
+/// Throws hand::Error for a missing subject folder or input.
+std::string resolve_sim_paths(SimPaths& p, bool skinning);
+
 /// An animation for hsim or hskin: read_animation's checks, plus a column for every DOF of the
 /// rig and every angle within 5 degrees of the rig's range. Throws hand::Error naming the file,
 /// the row (1-based data row, with its label) and the column.
