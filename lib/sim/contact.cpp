@@ -15,6 +15,10 @@
 namespace hand::sim {
 namespace {
 
+// A vertex and a face are in contact only when their normals are at least this far from
+// agreeing (cos of 120 degrees apart: -0.5): pads in opposition, the sides of a closed fold.
+constexpr double kFacingCos = 0.5;
+
 // The per-thread penalty lists of a parallel search, joined in vertex order (deterministic).
 struct Found {
   int vertex;
@@ -182,9 +186,16 @@ ContactReport SkinCollider::detect(const Eigen::MatrixXd& X, double stiffness, s
   flann::KDTreeSingleIndex<flann::L2_Simple<double>> index(data, flann::KDTreeSingleIndexParams(10));
   index.buildIndex();
   auto x_of = [&](int s) { return Eigen::Vector3d(rows[3 * s], rows[3 * s + 1], rows[3 * s + 2]); };
+  auto vertex_normal = [&](int s) {
+    Eigen::Vector3d nsum = Eigen::Vector3d::Zero();  // area-weighted
+    for (int f : m.faces_of[static_cast<std::size_t>(s)])
+      nsum += (x_of(m.F(f, 1)) - x_of(m.F(f, 0))).cross(x_of(m.F(f, 2)) - x_of(m.F(f, 0)));
+    return Eigen::Vector3d(nsum.normalized());
+  };
   tbb::enumerable_thread_specific<std::vector<Found>> local;
   tbb::parallel_for(std::size_t(0), n, [&](std::size_t i) {
     const Eigen::Vector3d x = x_of(static_cast<int>(i));
+    const Eigen::Vector3d nx = vertex_normal(static_cast<int>(i));
     flann::Matrix<double> q(const_cast<double*>(rows.data() + 3 * i), 1, 3);
     std::vector<std::vector<int>> idx;
     std::vector<std::vector<double>> d2;
@@ -206,6 +217,9 @@ ContactReport SkinCollider::detect(const Eigen::MatrixXd& X, double stiffness, s
         const double s = (x - p).dot(nn), d = (x - p).norm();
         // Behind the face, and in front of it rather than beside it.
         if (s >= 0 || -s < 0.5 * d || d > m.search || d <= deepest.depth) continue;
+        // Two sheets pressed together face each other; a vertex whose own normal agrees with
+        // the face's lies in one buckled sheet (the wrinkles of a flexion crease), not in contact.
+        if (nx.dot(nn) > -kFacingCos) continue;
         deepest = {m.vertex[i], {m.vertex[i], p, nn, stiffness}, d};
       }
     }

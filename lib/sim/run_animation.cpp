@@ -213,7 +213,9 @@ RunReport run_animation(const SimInputs& in, const rig::Animation& anim, const s
   std::optional<io::StagedFolder> staged;
   if (!o.checkpoint) staged.emplace(out, mode);
   const fs::path outp(out);
-  const fs::path partial = outp.parent_path() / ("." + outp.filename().string() + ".hsim-partial");
+  // One partial folder per frame range: chunks of one animation may share an output folder.
+  const std::string range = whole ? "" : "." + std::to_string(o.first) + "-" + std::to_string(end);
+  const fs::path partial = outp.parent_path() / ("." + outp.filename().string() + range + ".hsim-partial");
   const fs::path work = o.checkpoint ? partial : fs::path(staged->temp());
   const std::uint64_t key = run_key(in, anim_path, o);
   Checkpoint state;

@@ -50,12 +50,25 @@ struct Evaluation {
   Eigen::VectorXd g;
 };
 
+// A plane penalty's energy and its first and second derivatives in the depth d, per unit
+// stiffness: cubic d^3 / (6 delta) up to kPenaltySmoothing, then quadratic, so that the force
+// and the stiffness both start from 0 at the plane. A plain k d^2 / 2 switches its stiffness
+// from 0 to k there, and Newton cycled with vertices at the edge of contact stepping in and
+// out (measured: 179/181 active contacts alternating for 30 iterations at |g| 0.045 N).
+constexpr double kPenaltySmoothing = 0.02;  // mm
+struct PenaltyTerm {
+  double e = 0, f = 0, k = 0;
+};
+PenaltyTerm penalty_term(double d) {
+  const double h = kPenaltySmoothing;
+  if (d <= 0) return {};
+  if (d < h) return {d * d * d / (6 * h), d * d / (2 * h), d / h};
+  return {d * d / 2 - h * d / 2 + h * h / 6, d - h / 2, 1};
+}
+
 double penalty_energy(const Eigen::MatrixXd& X, const std::vector<PlanePenalty>& penalties) {
   double e = 0;
-  for (const PlanePenalty& c : penalties) {
-    const double d = penetration(c, X.row(c.vertex).transpose());
-    e += 0.5 * c.stiffness * d * d;
-  }
+  for (const PlanePenalty& c : penalties) e += c.stiffness * penalty_term(penetration(c, X.row(c.vertex).transpose())).e;
   return e;
 }
 
@@ -64,7 +77,7 @@ void add_springs(const Eigen::MatrixXd& X, const std::vector<Spring>& springs,
   for (const Spring& s : springs)
     ev.g.segment<3>(3 * s.vertex) += s.stiffness * (X.row(s.vertex).transpose() - s.target);
   for (const PlanePenalty& c : penalties)
-    ev.g.segment<3>(3 * c.vertex) -= c.stiffness * penetration(c, X.row(c.vertex).transpose()) * c.normal;
+    ev.g.segment<3>(3 * c.vertex) -= c.stiffness * penalty_term(penetration(c, X.row(c.vertex).transpose())).f * c.normal;
   ev.energy = ev.elastic + spring_energy(X, springs) + penalty_energy(X, penalties);
 }
 
@@ -72,8 +85,9 @@ void add_springs(const Eigen::MatrixXd& X, const std::vector<Spring>& springs,
 void add_penalty_hessian(const ElasticModel& model, const Eigen::MatrixXd& X,
                          const std::vector<PlanePenalty>& penalties, Eigen::SparseMatrix<double>& H) {
   for (const PlanePenalty& c : penalties) {
-    if (penetration(c, X.row(c.vertex).transpose()) <= 0) continue;
-    const Eigen::Matrix3d K = c.stiffness * c.normal * c.normal.transpose();
+    const double k = penalty_term(penetration(c, X.row(c.vertex).transpose())).k;
+    if (k <= 0) continue;
+    const Eigen::Matrix3d K = k * c.stiffness * c.normal * c.normal.transpose();
     for (int a = 0; a < 3; ++a) {
       H.valuePtr()[model.diagonal_position(3 * c.vertex + a)] += K(a, a);
       for (int b = a + 1; b < 3; ++b) H.coeffRef(3 * c.vertex + a, 3 * c.vertex + b) += K(a, b);
@@ -99,6 +113,30 @@ double total_energy(const ElasticModel& model, const std::vector<Spring>& spring
   return model.energy(X) + spring_energy(X, springs) + penalty_energy(X, penalties);
 }
 
+// After a full step was accepted: doubled while the energy keeps falling, no tet inverts and
+// no vertex moves more than max_expanded_move. Where the projected Hessian is far stiffer than
+// the true one (compressed tissue in a flexion crease, whose StVK part has negative curvature),
+// full Newton steps crawl: measured 45 steps in a row at |g| 0.003-0.006 N, each lowering the
+// energy by 1e-4 N mm. Returns the step length taken (1, 2, 4, ...).
+double expand_step(const ElasticModel& model, const std::vector<Spring>& springs,
+                   const std::vector<PlanePenalty>& penalties, const StaticSolveOptions& o, const Eigen::MatrixXd& X,
+                   const Eigen::MatrixXd& D, double energy, StaticSolveSummary& s, Eigen::MatrixXd& X_new) {
+  const double longest = D.rowwise().norm().maxCoeff();
+  double a = 1;
+  Eigen::MatrixXd trial;
+  for (int k = 0; k < o.max_step_doublings && 2 * a * longest <= o.max_expanded_move; ++k) {
+    trial = X + 2 * a * D;
+    if (!(model.min_jacobian(trial) > 0)) break;
+    const double e = total_energy(model, springs, penalties, trial);
+    if (!(e < energy)) break;
+    energy = e;
+    a *= 2;
+    X_new.swap(trial);
+    ++s.step_doublings;
+  }
+  return a;
+}
+
 // Backtracking from the full Newton step: halve while a tet inverts or the energy does not
 // decrease enough. Returns the step length, 0 when none was found.
 double line_search(const ElasticModel& model, const std::vector<Spring>& springs,
@@ -113,7 +151,8 @@ double line_search(const ElasticModel& model, const std::vector<Spring>& springs
       ++s.line_search_halvings;
       continue;
     }
-    if (total_energy(model, springs, penalties, X_new) <= energy + o.armijo * a * slope) return a;
+    const double e = total_energy(model, springs, penalties, X_new);
+    if (e <= energy + o.armijo * a * slope) return a < 1 ? a : expand_step(model, springs, penalties, o, X, D, e, s, X_new);
     ++s.line_search_halvings;
   }
   return 0;
@@ -139,6 +178,19 @@ void find_contacts(const ContactSearch& search, const Eigen::MatrixXd& X, std::v
   }
   for (; j < penalties.size(); ++j) merged.push_back(penalties[j]);
   penalties.swap(merged);
+}
+
+// True when a search at X finds a vertex deeper than `slack` behind a surface that none of
+// the frozen planes holds: the frozen contact set misses a contact.
+bool contacts_missed(const ContactSearch& search, const Eigen::MatrixXd& X,
+                     const std::vector<PlanePenalty>& frozen, double slack) {
+  std::vector<PlanePenalty> now;
+  search(X, now);
+  std::vector<char> held(static_cast<std::size_t>(X.rows()), 0);
+  for (const PlanePenalty& c : frozen) held[static_cast<std::size_t>(c.vertex)] = 1;
+  for (const PlanePenalty& c : now)
+    if (!held[static_cast<std::size_t>(c.vertex)] && penetration(c, X.row(c.vertex).transpose()) > slack) return true;
+  return false;
 }
 
 }  // namespace
@@ -189,9 +241,10 @@ StaticSolveSummary static_solve(const ElasticModel& model, const std::vector<Spr
   CholmodSolver& chol = solver ? *solver : local;
   Eigen::VectorXd d;
   Eigen::MatrixXd X_new;
+  bool frozen = false;
   for (;; ++s.iterations) {
     auto t = Clock::now();
-    if (contacts) find_contacts(contacts, X, penalties);
+    if (contacts && !frozen) find_contacts(contacts, X, penalties);
     s.contacts = 0;
     for (const PlanePenalty& c : penalties) s.contacts += penetration(c, X.row(c.vertex).transpose()) > 0;
     s.contact_seconds += since(t);
@@ -204,8 +257,17 @@ StaticSolveSummary static_solve(const ElasticModel& model, const std::vector<Spr
     if (s.iterations == 0) s.initial_gradient_norm = s.gradient_norm;
     const double relative = s.gradient_norm / std::max(s.initial_gradient_norm, 1e-300);
     if (s.gradient_norm <= o.gradient_tolerance * s.initial_gradient_norm ||
-        s.gradient_norm <= o.absolute_gradient_tolerance)
-      return finish(SolveStatus::Converged, "relative gradient norm " + std::to_string(relative));
+        s.gradient_norm <= o.absolute_gradient_tolerance) {
+      t = Clock::now();
+      const bool missed = frozen && s.contact_rounds < o.max_contact_rounds &&
+                          contacts_missed(contacts, X, penalties, o.contact_slack);
+      s.contact_seconds += since(t);
+      if (!missed) return finish(SolveStatus::Converged, "relative gradient norm " + std::to_string(relative));
+      frozen = false;  // search again at the next iteration
+      ++s.contact_rounds;
+    } else if (contacts && !frozen && (s.gradient_norm <= o.contact_freeze_gradient ||
+                                (o.contact_freeze_iterations > 0 && s.iterations >= o.contact_freeze_iterations)))
+      frozen = true;
     if (s.iterations >= o.max_iterations)
       return finish(SolveStatus::MaxIterations,
                     "no convergence in " + std::to_string(o.max_iterations) + " iterations");
@@ -219,11 +281,11 @@ StaticSolveSummary static_solve(const ElasticModel& model, const std::vector<Spr
     s.factorize_seconds += since(t);
     if (!ok) return finish(SolveStatus::FactorizationFailed, chol.message());
     chol.solve(-ev.g, d);
-    const int halvings_before = s.line_search_halvings;
-    const double slope = ev.g.dot(d);
+      const double slope = ev.g.dot(d);
     // X is #V by 3 column-major; d is vertex-major: its transpose-view.
     const Eigen::MatrixXd D = Eigen::Map<const Eigen::MatrixXd>(d.data(), 3, X.rows()).transpose();
-    if (line_search(model, springs, penalties, o, X, D, ev.energy, slope, s, X_new) == 0)
+    const double step = line_search(model, springs, penalties, o, X, D, ev.energy, slope, s, X_new);
+    if (step == 0)
       return finish(SolveStatus::LineSearchFailed,
                     "no decrease along the Newton step after " +
                         std::to_string(o.max_line_search) + " halvings");
@@ -246,7 +308,7 @@ StaticSolveSummary static_solve(const ElasticModel& model, const std::vector<Spr
     }
     log::verbose("newton " + std::to_string(s.iterations) + ": |g| " + std::to_string(s.gradient_norm) + ", E " +
                  std::to_string(ev.energy) + ", " + std::to_string(s.contacts) + " contacts, step " +
-                 fixed(std::ldexp(1.0, -(s.line_search_halvings - halvings_before)), 4) + ", min J " +
+                 fixed(step, 4) + ", moved " + fixed(moved, 5) + " mm, min J " +
                  fixed(s.min_J, 3) + ", " + fixed(since(t0), 1) + " s");
   }
 }

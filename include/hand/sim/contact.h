@@ -54,7 +54,10 @@ class BoneCollider {
 /// Skin against skin: a skin vertex behind a skin triangle that was at least `exclusion_mm`
 /// away from it at rest (so a vertex's own neighbourhood never counts), found within
 /// `search_mm` of the deformed vertex (FLANN radius search over the deformed skin vertices);
-/// it is pushed out along the triangle's normal.
+/// it is pushed out along the triangle's normal. Only surfaces that face each other touch:
+/// the vertex's normal must be more than 120 degrees from the triangle's (finger pads meeting,
+/// the two sides of a closed fold); a vertex behind a triangle whose normal agrees with its own
+/// lies in one sheet buckled onto itself (the skin of a flexion crease), which is not contact.
 class SkinCollider {
  public:
   /// @param[in] V_rest  #V by 3 rest positions of the tet mesh

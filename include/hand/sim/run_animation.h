@@ -15,7 +15,8 @@ struct RunOptions {
   SimOptions sim;
   int first = 0;       ///< first frame (0-based)
   int end = -1;        ///< one past the last frame; -1: the animation's end
-  /// Keep finished frames and the state in OUT's sibling .NAME.hsim-partial/ after every frame,
+  /// Keep finished frames and the state in OUT's sibling .NAME.hsim-partial/ (.NAME.A-B.hsim-partial/
+  /// for a frame range A:B of the animation) after every frame,
   /// and resume from there when it holds a run of the same inputs and options.
   bool checkpoint = false;
   bool vtu = true;     ///< fNNNN.vtu per frame and hand.pvd

@@ -31,10 +31,25 @@ struct StaticSolveOptions {
   double step_tolerance = 1e-5;
   /// Step halvings before the line search gives up.
   int max_line_search = 40;
+  /// A full step that was accepted is doubled up to this many times while the energy keeps
+  /// falling and no vertex moves more than max_expanded_move (mm) in it (contacts not yet
+  /// found could be passed through in a longer one). 0: plain backtracking.
+  int max_step_doublings = 4;
+  double max_expanded_move = 0.5;
   /// Sufficient decrease (Armijo) constant.
   double armijo = 1e-4;
   /// Each tet's Hessian projected to PSD (Newton's system stays positive definite).
   bool project_hessian = true;
+  /// The contact planes stop being found anew once |g| <= this (N) or after this many
+  /// iterations: re-found planes shift under a vertex at the edge of contact and make Newton
+  /// cycle at |g| 1e-2 (measured: a 4-cycle for 45 iterations). Once frozen, Newton converges
+  /// on fixed planes; then one search checks for vertices in contact that have no plane, and
+  /// if there are any (deeper than contact_slack mm) the planes are found again, up to
+  /// max_contact_rounds times. 0: never frozen.
+  double contact_freeze_gradient = 0.1;
+  int contact_freeze_iterations = 12;
+  double contact_slack = 0.01;
+  int max_contact_rounds = 3;
 };
 
 enum class SolveStatus {
@@ -53,6 +68,7 @@ struct StaticSolveSummary {
   int iterations = 0;              ///< Newton steps taken
   int line_search_halvings = 0;    ///< over all iterations
   int inversion_halvings = 0;      ///< of those, halvings for a tet with J <= 0
+  int step_doublings = 0;          ///< over all iterations: full steps made longer
   double initial_gradient_norm = 0;
   double gradient_norm = 0;        ///< N
   double energy = 0;               ///< elastic + springs (N mm)
@@ -64,6 +80,7 @@ struct StaticSolveSummary {
   double analyze_seconds = 0;      ///< CHOLMOD symbolic analysis (once)
   double contact_seconds = 0;      ///< contact searches, all iterations
   int contacts = 0;                ///< active plane penalties at the solution
+  int contact_rounds = 0;          ///< times the frozen planes were found again
 };
 
 /// Finds the contacts at positions X: appends one plane penalty per vertex behind a surface.

@@ -146,16 +146,84 @@ TEST(Contact, PlanePenaltiesHoldABoxAboveTheFloor) {
   const StaticSolveSummary s = static_solve(model, springs, o, X, floor);
   ASSERT_EQ(s.status, SolveStatus::Converged) << s.message;
   // The springs pull the top 0.5 mm down; the soft box (12 kPa) passes a small force to the
-  // floor's penalties: the bottom ends a little below z = 0. Measured: DEPTH.
+  // floor's penalties: the bottom ends a little below z = 0. A vertex carries about 0.0017 N
+  // (0.027 N over 16), which the penalty's cubic start (k d^2 / (2 delta), delta 0.02 mm) holds
+  // at d = sqrt(2 delta f / k) = 8e-4 mm; the edges carry more. Measured: 1.65e-3 mm.
   const double deepest = -X.col(2).minCoeff();
-  std::printf("floor: %d contacts, deepest %.3e mm\n", s.contacts, deepest);
-  EXPECT_GT(s.contacts, 0);
+  EXPECT_EQ(s.contacts, 16);
   EXPECT_GT(deepest, 0);
-  EXPECT_LT(deepest, 1.0);
+  EXPECT_LT(deepest, 2.5e-3);
   Eigen::MatrixXd free_fall = b.V;
   const StaticSolveSummary none = static_solve(model, springs, o, free_fall);
   ASSERT_EQ(none.status, SolveStatus::Converged);
   EXPECT_LT(free_fall.col(2).minCoeff(), -0.4);  // without the floor the box moves down freely
+}
+
+// The planes are frozen from the first iteration (freeze gradient huge), before any vertex
+// touches the floor: Newton converges to the free fall, the check after it finds the bottom
+// behind the floor with no plane, and the planes are found again: the result is the floor's.
+TEST(Contact, FrozenPlanesAreFoundAgainWhenAContactWasMissed) {
+  const test::Box b = test::make_box(3, 3, 2, 1.0);
+  const ElasticModel model(b.V, b.T, Eigen::VectorXd::Constant(b.T.rows(), 12000),
+                           Eigen::VectorXd::Constant(b.T.rows(), 0.45));
+  std::vector<Spring> springs;
+  for (int j = 0; j <= 3; ++j)
+    for (int i = 0; i <= 3; ++i) {
+      const int v = b.vertex(i, j, 2);
+      springs.push_back({v, b.V.row(v).transpose() - Eigen::Vector3d(0, 0, 0.5), 10.0});
+    }
+  ContactSearch floor = [&](const Eigen::MatrixXd& X, std::vector<PlanePenalty>& out) {
+    for (int v = 0; v < X.rows(); ++v)
+      if (X(v, 2) < 0) out.push_back({v, Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitZ(), 100.0});
+  };
+  StaticSolveOptions o;
+  o.gradient_tolerance = 1e-10;
+  o.contact_freeze_gradient = 1e30;
+  Eigen::MatrixXd X = b.V;
+  const StaticSolveSummary s = static_solve(model, springs, o, X, floor);
+  ASSERT_EQ(s.status, SolveStatus::Converged) << s.message;
+  EXPECT_GE(s.contact_rounds, 1);
+  EXPECT_GT(s.contacts, 0);
+  // The same box and floor as PlanePenaltiesHoldABoxAboveTheFloor, the same answer: 1.65e-3 mm.
+  EXPECT_EQ(s.contacts, 16);
+  EXPECT_GT(-X.col(2).minCoeff(), 0);
+  EXPECT_LT(-X.col(2).minCoeff(), 2.5e-3);
+}
+
+// Two square patches 20 mm apart at rest (beyond the exclusion radius), the second moved to
+// lie 0.3 mm behind the first's plane. Facing it (pads in opposition), its vertices are in
+// contact; with its normal agreeing with the first's (one sheet buckled onto itself, as the
+// skin of a flexion crease wrinkles), none is.
+TEST(Contact, SkinContactNeedsTheSurfacesToFaceEachOther) {
+  const int n = 5;  // vertices per side, 1 mm apart
+  Eigen::MatrixXd V(2 * n * n, 3);
+  Eigen::MatrixXi F(2 * 2 * (n - 1) * (n - 1), 3);
+  int f = 0;
+  for (int patch = 0; patch < 2; ++patch) {
+    for (int j = 0; j < n; ++j)
+      for (int i = 0; i < n; ++i) V.row(patch * n * n + j * n + i) << i + 20.0 * patch, j, 0;
+    for (int j = 0; j + 1 < n; ++j)
+      for (int i = 0; i + 1 < n; ++i) {
+        const int a = patch * n * n + j * n + i, b = a + 1, c = a + n, d = c + 1;
+        F.row(f++) << a, b, d;  // normal +z
+        F.row(f++) << a, d, c;
+      }
+  }
+  auto moved = [&](bool facing) {
+    Eigen::MatrixXi G = F;
+    if (facing)
+      for (int r = F.rows() / 2; r < F.rows(); ++r) std::swap(G(r, 1), G(r, 2));  // normal -z
+    Eigen::MatrixXd X = V;
+    for (int v = n * n; v < 2 * n * n; ++v) X.row(v) << V(v, 0) - 20.0 + 0.25, V(v, 1) + 0.25, -0.3;
+    const SkinCollider skin(V, G, 8.0, 3.0);
+    std::vector<PlanePenalty> out;
+    skin.detect(X, 10.0, out);
+    int second = 0;
+    for (const PlanePenalty& c : out) second += c.vertex >= n * n;
+    return second;
+  };
+  EXPECT_GT(moved(true), 0);
+  EXPECT_EQ(moved(false), 0);
 }
 
 }  // namespace
