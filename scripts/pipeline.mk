@@ -120,10 +120,13 @@ $(SUM):
 
 # ---- Inputs from outside: a clear message when one is missing ----------------------------
 
-$(S)/mri/%.nii.gz $(S)/seeds/%.nii.gz:
+# Rules only for the inputs that are missing: a rule for an existing input would let make -B
+# "remake" it, and .DELETE_ON_ERROR then delete it.
+MISSING := $(filter-out $(wildcard $(S)/seeds/*.nii.gz),$(POSES:%=$(S)/seeds/%.nii.gz)) \
+  $(filter-out $(wildcard $(SKIN)),$(SKIN))
+.PRECIOUS: $(MISSING)
+$(MISSING):
 	@echo "pipeline.mk: $@: missing (an input of the pipeline, DESIGN.md's subject folder)" >&2; exit 2
-$(S)/skin/neutral.obj:
-	@echo "pipeline.mk: $@: missing (the neutral skin, an input of htet)" >&2; exit 2
 
 # ---- Stages ---------------------------------------------------------------------------------
 

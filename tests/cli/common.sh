@@ -43,6 +43,21 @@ absent() {
   return 0
 }
 
+# pip_flexion SKELETON CSV FRAMES STEP: an animation of FRAMES frames at 25 fps, the PIP joints
+# flexed by STEP degrees a frame, every other DOF of the skeleton at 0.
+pip_flexion() {
+  python3 - "$@" <<'PY'
+import json, os, sys
+skeleton, path, frames, step = sys.argv[1], sys.argv[2], int(sys.argv[3]), float(sys.argv[4])
+dofs = [d for j in json.load(open(skeleton))["joints"] for d in j.get("dof_names", [])]
+os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
+with open(path, "w") as out:
+    out.write("time," + ",".join(dofs) + "\n")
+    for f in range(frames):
+        out.write(",".join([str(0.04 * f)] + [str(step * f if d.startswith("pip") else 0.0) for d in dofs]) + "\n")
+PY
+}
+
 finish() {
   echo "$CHECKS checks, $FAILED failed"
   [ "$FAILED" = 0 ]

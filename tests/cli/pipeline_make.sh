@@ -10,15 +10,7 @@ S="${HAND_FIXTURE_SUBJECT:?the phantom fixture subject}"
 MK="$SRC/scripts/pipeline.mk"
 W="$WORK/subject"
 mkdir -p "$W" && cp -r "$S/skeleton.json" "$S/mri" "$S/seeds" "$S/skin" "$W/"
-python3 - "$W/skeleton.json" "$W/anim/flex.csv" <<'PY'
-import json, os, sys
-dofs = [d for j in json.load(open(sys.argv[1]))["joints"] for d in j.get("dof_names", [])]
-os.makedirs(os.path.dirname(sys.argv[2]), exist_ok=True)
-with open(sys.argv[2], "w") as out:
-    out.write("time," + ",".join(dofs) + "\n")
-    for f in range(3):
-        out.write(",".join([str(0.04 * f)] + [str(5.0 * f if d.startswith("pip") else 0.0) for d in dofs]) + "\n")
-PY
+pip_flexion "$W/skeleton.json" "$W/anim/flex.csv" 3 5
 mk() { make -f "$MK" SUBJECT="$W" BIN="$BIN" "$@"; }
 
 # plan NAME ARGS...: the tool commands `make -n ARGS` would run, one per line, into NAME.txt.
@@ -71,6 +63,16 @@ expect 0 "p00 p01" -- make -f "$MK" SUBJECT=two BIN="$BIN" -s poses
 make -f "$MK" SUBJECT=two BIN="$BIN" -n all 2>&1 | sed -n "s|^$BIN/||p" > two.txt
 runs two 8 "hseg --subject two --pose p01 " "hsurf --subject two --pose p01 "
 not_runs two "--pose p02"
+
+# make -B remakes the stages, never the inputs (a rule for an existing input would let
+# .DELETE_ON_ERROR remove it): no input has a rule, a missing one a message.
+plan always -B all ANIM=flex
+runs always 12 "hseg " "hskin "
+CHECKS=$((CHECKS + 1))
+! mk -B -n all ANIM=flex 2>&1 | grep -q "missing" || fail "make -B would remake an input"
+mv "$W/seeds/p02.nii.gz" p02-seeds.nii.gz
+expect 2 "seeds/p02.nii.gz: missing" -- mk seg-p02
+mv p02-seeds.nii.gz "$W/seeds/p02.nii.gz"
 
 # For real: the segmentation of every pose (-j2), then one pose's meshes; again: nothing to do.
 expect 0 "" -- mk -j2 seg FLAGS=--quiet HSEG_FLAGS=--no-overlays
