@@ -136,6 +136,10 @@ def main(argv):
     os.replace(stage, out)
     shutil.rmtree(old, ignore_errors=True)
     shutil.rmtree(chunk_dir, ignore_errors=True)
+    try:  # sim-chunks/ itself, when this was its last animation
+        os.rmdir(os.path.dirname(os.path.abspath(chunk_dir)))
+    except OSError:
+        pass
     print(f"sim_chunks: {len(chunks)} chunks, {len(names)} frames -> {out}")
     return 0
 

@@ -178,7 +178,7 @@ CHECKS=$((CHECKS + 1))
 [ "$(cut -d, -f1 "$W/sim/flex/frames.csv" | tr '\n' ' ')" = "frame 0 1 2 " ] || fail "sim/flex/frames.csv: $(cat "$W/sim/flex/frames.csv")"
 CHECKS=$((CHECKS + 1))
 grep -q 'timestep="0.08" group="" part="0" file="f0002.vtu"' "$W/sim/flex/hand.pvd" || fail "hand.pvd: $(cat "$W/sim/flex/hand.pvd")"
-absent "$W/sim-chunks/flex"
+absent "$W/sim-chunks"
 expect 0 "" -- mk -q sim ANIM=flex CHUNK=2 BIN=fake
 
 # check: names what is missing (make -t left the mesh folders out), passes once they are there.
