@@ -15,25 +15,42 @@ packages=(
   python3  # the command-line tests write corrupt fixtures and check JSON with it
 )
 
-missing=()
-for p in "${packages[@]}"; do
-  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
-    missing+=("$p")
-  fi
-done
-if [ ${#missing[@]} -gt 0 ]; then
-  echo "setup: installing ${missing[*]}"
-  sudo=""
-  if [ "$(id -u)" != 0 ]; then
-    command -v sudo >/dev/null || { echo "setup: need root (or sudo) to install packages" >&2; exit 1; }
-    sudo=sudo
-  fi
+# Optional: Debian's Slurm, for cli.pipeline_slurm (which starts its own single-node cluster and
+# skips without it). Never a reason for the set-up to fail: when it cannot be installed (no
+# network, no root) setup says so, notes it in BUILD_DIR, and does not try again until that note
+# is removed. HAND_NO_SLURM=1: not at all.
+optional=(slurmctld slurmd slurm-client)
+
+# missing PACKAGE...: those not installed.
+missing() {
+  for p in "$@"; do
+    dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || echo "$p"
+  done
+}
+sudo=""
+[ "$(id -u)" = 0 ] || sudo=sudo
+updated=0
+# apt_install PACKAGE...: apt-get install (after one apt-get update).
+apt_install() {
+  echo "setup: installing $*"
+  [ -z "$sudo" ] || command -v sudo >/dev/null || { echo "setup: need root (or sudo) to install packages" >&2; return 1; }
   export DEBIAN_FRONTEND=noninteractive
-  $sudo apt-get update -qq
-  $sudo apt-get install -y --no-install-recommends "${missing[@]}"
+  [ "$updated" = 1 ] || { $sudo apt-get update -qq && updated=1; } || return 1
+  $sudo apt-get install -y --no-install-recommends "$@"
+}
+
+mapfile -t need < <(missing "${packages[@]}")
+[ ${#need[@]} -eq 0 ] || apt_install "${need[@]}"
+mkdir -p "$build"
+mapfile -t need < <(missing "${optional[@]}")
+if [ ${#need[@]} -gt 0 ] && [ -z "${HAND_NO_SLURM:-}" ] && [ ! -e "$build/.slurm-not-installed" ]; then
+  if ! apt_install "${need[@]}"; then
+    echo "setup: could not install ${need[*]} (optional: only the Slurm test needs them, and skips;" \
+      "remove $build/.slurm-not-installed to try again)" >&2
+    touch "$build/.slurm-not-installed"
+  fi
 fi
 
-mkdir -p "$build"
 # One build at a time in a build folder (test.sh, demo.sh and bench.sh may run together).
 exec 9> "$build/.setup.lock"
 flock 9

@@ -80,6 +80,8 @@ set_tests_properties(cli.hsim PROPERTIES FIXTURES_REQUIRED phantom TIMEOUT 900
   ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share;HAND_FIXTURE_SUBJECT=${HAND_FIXTURE_SUBJECT}")
 set_tests_properties(cli.hrig_motion cli.hreg_subject cli.pipeline_make PROPERTIES FIXTURES_REQUIRED phantom
   ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share;HAND_FIXTURE_SUBJECT=${HAND_FIXTURE_SUBJECT}")
+# The Slurm test starts its own single-node Slurm; it skips (77) where Slurm is missing.
+set_tests_properties(cli.pipeline_slurm PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900)
 file(GLOB phantom_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/phantom/*.cpp)
 add_executable(hand_phantom_tests ${phantom_srcs})
 target_link_libraries(hand_phantom_tests PRIVATE hand::core GTest::gtest GTest::gtest_main
