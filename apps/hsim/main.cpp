@@ -115,6 +115,10 @@ void add_options(CLI::App& app, Args& a) {
   app.add_option("--gradient-abs", o.sim.solve.absolute_gradient_tolerance, "Newton also stops at |g| <= this, N")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1e6));
+  app.add_option("--step-tolerance", o.sim.solve.newton_step_tolerance,
+                 "Newton also stops after a full step that moves no vertex more than this, mm (0: off)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 10.0));
   app.add_option("--max-iterations", o.sim.solve.max_iterations, "Newton iterations per solve")
       ->capture_default_str()
       ->check(CLI::Range(1, 10000));
@@ -157,7 +161,8 @@ int main(int argc, char** argv) {
     o.options_key = std::to_string(o.sim.spring) + "," + std::to_string(o.sim.contact_stiffness) + "," +
                     std::to_string(o.sim.self_collision) + std::to_string(o.sim.bone_collision) + "," +
                     std::to_string(o.sim.solve.gradient_tolerance) + "," +
-                    std::to_string(o.sim.solve.absolute_gradient_tolerance) + "," + std::to_string(o.sim.solve.max_iterations) +
+                    std::to_string(o.sim.solve.absolute_gradient_tolerance) + "," +
+                    std::to_string(o.sim.solve.newton_step_tolerance) + "," + std::to_string(o.sim.solve.max_iterations) +
                     "," + std::to_string(o.sim.continuation_deg) + "," + surface_path;
     Timer total;
     const sim::SimInputs in = sim::read_sim_inputs(tet, rig, skeleton);

@@ -180,16 +180,19 @@ void find_contacts(const ContactSearch& search, const Eigen::MatrixXd& X, std::v
   penalties.swap(merged);
 }
 
-// True when a search at X finds a vertex deeper than `slack` behind a surface that none of
-// the frozen planes holds: the frozen contact set misses a contact.
+// True when a search at X finds a vertex whose depth behind the surface differs by more than
+// `slack` from its depth behind its frozen plane (none: 0): the frozen set misses a contact, or
+// a vertex slid along a curved bone away from where its tangent plane was taken (0.5 mm along
+// a 5 mm radius is 0.025 mm off, and two paths to one frame then froze different planes).
 bool contacts_missed(const ContactSearch& search, const Eigen::MatrixXd& X,
                      const std::vector<PlanePenalty>& frozen, double slack) {
   std::vector<PlanePenalty> now;
   search(X, now);
-  std::vector<char> held(static_cast<std::size_t>(X.rows()), 0);
-  for (const PlanePenalty& c : frozen) held[static_cast<std::size_t>(c.vertex)] = 1;
+  std::vector<double> held(static_cast<std::size_t>(X.rows()), 0.0);
+  for (const PlanePenalty& c : frozen) held[static_cast<std::size_t>(c.vertex)] = penetration(c, X.row(c.vertex).transpose());
   for (const PlanePenalty& c : now)
-    if (!held[static_cast<std::size_t>(c.vertex)] && penetration(c, X.row(c.vertex).transpose()) > slack) return true;
+    if (std::abs(penetration(c, X.row(c.vertex).transpose()) - held[static_cast<std::size_t>(c.vertex)]) > slack)
+      return true;
   return false;
 }
 
@@ -242,6 +245,18 @@ StaticSolveSummary static_solve(const ElasticModel& model, const std::vector<Spr
   Eigen::VectorXd d;
   Eigen::MatrixXd X_new;
   bool frozen = false;
+  // At a converged point: true unless the frozen planes miss a contact, in which case they are
+  // found again from the next iteration on (at most max_contact_rounds times).
+  auto contacts_settled = [&]() {
+    if (!frozen || s.contact_rounds >= o.max_contact_rounds) return true;
+    const auto t = Clock::now();
+    const bool missed = contacts_missed(contacts, X, penalties, o.contact_slack);
+    s.contact_seconds += since(t);
+    if (!missed) return true;
+    frozen = false;
+    ++s.contact_rounds;
+    return false;
+  };
   for (;; ++s.iterations) {
     auto t = Clock::now();
     if (contacts && !frozen) find_contacts(contacts, X, penalties);
@@ -258,13 +273,7 @@ StaticSolveSummary static_solve(const ElasticModel& model, const std::vector<Spr
     const double relative = s.gradient_norm / std::max(s.initial_gradient_norm, 1e-300);
     if (s.gradient_norm <= o.gradient_tolerance * s.initial_gradient_norm ||
         s.gradient_norm <= o.absolute_gradient_tolerance) {
-      t = Clock::now();
-      const bool missed = frozen && s.contact_rounds < o.max_contact_rounds &&
-                          contacts_missed(contacts, X, penalties, o.contact_slack);
-      s.contact_seconds += since(t);
-      if (!missed) return finish(SolveStatus::Converged, "relative gradient norm " + std::to_string(relative));
-      frozen = false;  // search again at the next iteration
-      ++s.contact_rounds;
+      if (contacts_settled()) return finish(SolveStatus::Converged, "relative gradient norm " + std::to_string(relative));
     } else if (contacts && !frozen && (s.gradient_norm <= o.contact_freeze_gradient ||
                                 (o.contact_freeze_iterations > 0 && s.iterations >= o.contact_freeze_iterations)))
       frozen = true;
@@ -292,6 +301,18 @@ StaticSolveSummary static_solve(const ElasticModel& model, const std::vector<Spr
     const double moved = (X_new - X).rowwise().norm().maxCoeff();
     X.swap(X_new);
     s.min_J = model.min_jacobian(X);
+    if (step >= 1 && o.newton_step_tolerance > 0 && D.rowwise().norm().maxCoeff() <= o.newton_step_tolerance &&
+        contacts_settled()) {
+      ++s.iterations;
+      t = Clock::now();
+      ev.elastic = model.energy_gradient(X, ev.g);  // the figures at the solution
+      add_springs(X, springs, penalties, ev);
+      s.assemble_seconds += since(t);
+      s.energy = ev.energy;
+      s.elastic_energy = ev.elastic;
+      s.gradient_norm = ev.g.norm();
+      return finish(SolveStatus::Converged, "the Newton step moved at most " + fixed(moved, 7) + " mm");
+    }
     if (o.function_tolerance > 0) {
       // Stationary: this step changed W by at most function_tolerance |W| and either moved no
       // vertex by more than step_tolerance or followed another such step (a vertex at the edge

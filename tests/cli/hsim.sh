@@ -39,8 +39,9 @@ for r in rows:
           f"min J {float(r['min_J']):.3f}, penetration {float(r['max_penetration_mm']):.4f} mm, "
           f"volume {float(r['volume_change_percent']):+.3f} %")
     assert r["status"] == "converged" and int(r["inverted"]) == 0
-    # measured: at most 0.017 mm (frame 2), 0.138-0.159 % volume lost (frame 2)
-    assert float(r["max_penetration_mm"]) <= 0.026
+    # measured: at most 0.0266 mm (frame 2; the penalty's 0.02 mm cubic start holds a vertex
+    # about 0.01 mm deeper than a plain quadratic did), 0.161 % volume lost (frame 2)
+    assert float(r["max_penetration_mm"]) <= 0.04
     assert abs(float(r["volume_change_percent"])) <= 0.21
 PY
 for f in seq/f0000.obj seq/f0001.obj seq/f0002.obj seq/f0002.vtu seq/hand.pvd; do
@@ -59,8 +60,9 @@ a, b = verts(sys.argv[1]), verts(sys.argv[2])
 assert len(a) == len(b)
 d = [sum((x - y) ** 2 for x, y in zip(p, q)) ** 0.5 for p, q in zip(a, b)]
 print(f"chunk vs sequential: max {max(d):.2e} mm, mean {sum(d) / len(d):.2e} mm")
-# measured: max 0.9e-4 to 2.4e-4 mm over runs (the solves stop at |g| <= 1e-3 N)
-assert max(d) <= 3.6e-4
+# measured: max 4.3e-4 mm, mean 1.2e-6 mm (the solves stop on a full Newton step of at most
+# 1e-3 mm, with the frozen contact planes checked against a fresh search at the solution)
+assert max(d) <= 6.5e-4
 PY
 [ -e chunk/frames-2-3.csv ] || fail "chunk/frames-2-3.csv missing"
 

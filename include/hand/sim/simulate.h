@@ -48,12 +48,13 @@ struct SimOptions {
   /// blend skinning), not from the last solution itself.
   bool predict = true;
   StaticSolveOptions solve = default_solve();
-  /// hsim's Newton settings: the relative test, |g| <= 1e-3 N (a warm-started frame that
-  /// barely moves is done at once), and a stationary test (W changes by 1e-9 |W| or less and no
-  /// vertex moves 1e-4 mm).
+  /// hsim's Newton settings: the relative test, a full Newton step of at most 1e-3 mm, |g| <=
+  /// 1e-5 N (a warm-started frame that does not move is done at once), and a stationary test
+  /// (W changes by 1e-9 |W| or less and no vertex moves 1e-4 mm).
   static StaticSolveOptions default_solve() {
     StaticSolveOptions s;
-    s.absolute_gradient_tolerance = 1e-3;
+    s.absolute_gradient_tolerance = 1e-5;
+    s.newton_step_tolerance = 1e-3;
     s.function_tolerance = 1e-9;
     s.step_tolerance = 1e-4;
     return s;

@@ -29,6 +29,11 @@ struct StaticSolveOptions {
   /// planes found anew each iteration leave a floor under |g|). 0: off.
   double function_tolerance = 0;
   double step_tolerance = 1e-5;
+  /// Also stop after a full Newton step that moves no vertex by more than this (mm): the
+  /// quadratic model's minimum is that close. This bounds the error in position where a
+  /// gradient test does not: the tissue is so soft (E 2-6 kPa) that |g| 1e-3 N left a vertex
+  /// 0.03 mm from the minimum, in a mode of about 0.02 N/mm. 0: off.
+  double newton_step_tolerance = 0;
   /// Step halvings before the line search gives up.
   int max_line_search = 40;
   /// A full step that was accepted is doubled up to this many times while the energy keeps
@@ -48,7 +53,7 @@ struct StaticSolveOptions {
   /// max_contact_rounds times. 0: never frozen.
   double contact_freeze_gradient = 0.1;
   int contact_freeze_iterations = 12;
-  double contact_slack = 0.01;
+  double contact_slack = 0.002;
   int max_contact_rounds = 3;
 };
 
