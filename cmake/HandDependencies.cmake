@@ -21,7 +21,12 @@ pkg_check_modules(OIIO REQUIRED IMPORTED_TARGET OpenImageIO)
 pkg_check_modules(FLANN REQUIRED IMPORTED_TARGET flann)
 
 find_package(VTK 9 REQUIRED COMPONENTS
-  CommonCore CommonDataModel IOImage IOXML IOLegacy)
+  CommonCore CommonDataModel IOImage IOXML IOLegacy
+  # hview's offscreen pictures (lib/view)
+  CommonTransforms FiltersCore FiltersGeometry FiltersSources InteractionStyle
+  RenderingCore RenderingOpenGL2 RenderingFreeType RenderingAnnotation)
+# X11: lib/view checks that a display opens before VTK would abort the process.
+find_package(X11 REQUIRED)
 
 find_package(Ceres 2 REQUIRED)
 find_package(CGAL 5.4 REQUIRED)

@@ -37,3 +37,7 @@ hand_module(phantom DEPS TBB::tbb nlohmann_json::nlohmann_json)
 hand_module(reg DEPS PkgConfig::FLANN TBB::tbb nlohmann_json::nlohmann_json)
 hand_module(sim DEPS TBB::tbb hand_cholmod nlohmann_json::nlohmann_json PkgConfig::FLANN)
 hand_module(skin DEPS TBB::tbb nlohmann_json::nlohmann_json)
+hand_module(view DEPS nlohmann_json::nlohmann_json PkgConfig::OIIO X11::X11
+  VTK::CommonCore VTK::CommonDataModel VTK::CommonTransforms VTK::FiltersCore
+  VTK::FiltersGeometry VTK::FiltersSources VTK::RenderingCore VTK::RenderingOpenGL2
+  VTK::RenderingFreeType VTK::RenderingAnnotation VTK::InteractionStyle)

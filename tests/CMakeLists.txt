@@ -78,6 +78,16 @@ set_tests_properties(cli.htet PROPERTIES FIXTURES_REQUIRED phantom ENVIRONMENT
 # Command-line tests that read the phantom fixture subject.
 set_tests_properties(cli.hsim PROPERTIES FIXTURES_REQUIRED phantom TIMEOUT 900
   ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share;HAND_FIXTURE_SUBJECT=${HAND_FIXTURE_SUBJECT}")
+# hview renders: under xvfb-run, skipped (exit 77) where it is not installed.
+set_tests_properties(cli.hview PROPERTIES FIXTURES_REQUIRED phantom SKIP_RETURN_CODE 77 TIMEOUT 600
+  ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share;HAND_FIXTURE_SUBJECT=${HAND_FIXTURE_SUBJECT}")
+add_executable(hand_view_tests ${CMAKE_CURRENT_SOURCE_DIR}/view/test_render.cpp)
+target_link_libraries(hand_view_tests PRIVATE hand::core GTest::gtest GTest::gtest_main)
+target_include_directories(hand_view_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/unit)
+hand_warnings(hand_view_tests)
+add_test(NAME view.render COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/view/run.sh $<TARGET_FILE:hand_view_tests>)
+set_tests_properties(view.render PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300
+  ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share")
 set_tests_properties(cli.hrig_motion cli.hreg_subject PROPERTIES FIXTURES_REQUIRED phantom
   ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share;HAND_FIXTURE_SUBJECT=${HAND_FIXTURE_SUBJECT}")
 file(GLOB phantom_srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/phantom/*.cpp)
