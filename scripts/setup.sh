@@ -13,6 +13,7 @@ packages=(
   libcli11-dev nlohmann-json3-dev libgtest-dev libnifti2-dev
   libopenblas0-pthread  # CHOLMOD through the libblas.so.3 alternative: 2x faster than ATLAS
   python3  # the command-line tests write corrupt fixtures and check JSON with it
+  xvfb xauth  # hview renders offscreen with VTK, which needs an X display: xvfb-run gives one
 )
 
 missing=()
