@@ -46,6 +46,28 @@ std::pair<float, float> window(const Volume* mri) {
   return {lo, hi > lo ? hi : lo + 1.f};
 }
 
+// The block of voxels that holds the hand: tissue brighter than a quarter of the grey window,
+// and the labels, with 3 mm around; the whole grid when there is neither.
+void crop(const Volume& grid, const Volume* mri, const Volume* labels, std::pair<float, float> grey,
+          Eigen::Vector3i& lo, Eigen::Vector3i& hi) {
+  lo = grid.dims, hi = Eigen::Vector3i::Constant(-1);
+  const float bright = grey.first + 0.25f * (grey.second - grey.first);
+  for (int k = 0; k < grid.dims.z(); ++k)
+    for (int j = 0; j < grid.dims.y(); ++j)
+      for (int i = 0; i < grid.dims.x(); ++i)
+        if ((mri && mri->at(i, j, k) > bright) || (labels && labels->at(i, j, k) > 1.5f)) {
+          lo = lo.cwiseMin(Eigen::Vector3i(i, j, k));
+          hi = hi.cwiseMax(Eigen::Vector3i(i, j, k));
+        }
+  if (hi.x() < 0) {
+    lo.setZero(), hi = grid.dims - Eigen::Vector3i::Ones();
+    return;
+  }
+  const Eigen::Vector3i pad = (3.0 / grid.spacing.array()).ceil().cast<int>();
+  lo = (lo - pad).cwiseMax(Eigen::Vector3i::Zero());
+  hi = (hi + pad).cwiseMin(grid.dims - Eigen::Vector3i::Ones());
+}
+
 float trilinear(const Volume& v, const Eigen::Vector3d& p) {
   const Eigen::Vector3d q = p.cwiseMax(Eigen::Vector3d::Zero()).cwiseMin((v.dims.array() - 1).cast<double>().matrix());
   const Eigen::Vector3i a = q.array().floor().cast<int>();
@@ -74,13 +96,14 @@ struct SliceInputs {
   const Colours& colours;
   double px_per_mm;
   Eigen::Vector3i cross;
+  Eigen::Vector3i lo;  ///< the first voxel of the cropped block shown
 };
 
 Eigen::Vector3d slice_index(const SliceInputs& in, const SliceView& s, int x, int y) {
   Eigen::Vector3d p;
   p[s.fixed_axis] = s.at;
-  p[s.h_axis] = (x + 0.5) / (in.px_per_mm * in.grid.spacing[s.h_axis]) - 0.5;
-  p[s.v_axis] = (s.h - 1 - y + 0.5) / (in.px_per_mm * in.grid.spacing[s.v_axis]) - 0.5;
+  p[s.h_axis] = in.lo[s.h_axis] + (x + 0.5) / (in.px_per_mm * in.grid.spacing[s.h_axis]) - 0.5;
+  p[s.v_axis] = in.lo[s.v_axis] + (s.h - 1 - y + 0.5) / (in.px_per_mm * in.grid.spacing[s.v_axis]) - 0.5;
   return p;
 }
 
@@ -95,8 +118,8 @@ void draw_slice(const SliceInputs& in, const SliceView& s, io::Image& img) {
   std::vector<int> lab(static_cast<std::size_t>(s.w) * s.h);
   for (int y = 0; y < s.h; ++y)
     for (int x = 0; x < s.w; ++x) lab[static_cast<std::size_t>(y) * s.w + x] = label_at(in, slice_index(in, s, x, y));
-  const double cross_h = (in.cross[s.h_axis] + 0.5) * in.px_per_mm * in.grid.spacing[s.h_axis];
-  const double cross_v = s.h - (in.cross[s.v_axis] + 0.5) * in.px_per_mm * in.grid.spacing[s.v_axis];
+  const double cross_h = (in.cross[s.h_axis] - in.lo[s.h_axis] + 0.5) * in.px_per_mm * in.grid.spacing[s.h_axis];
+  const double cross_v = s.h - (in.cross[s.v_axis] - in.lo[s.v_axis] + 0.5) * in.px_per_mm * in.grid.spacing[s.v_axis];
   for (int y = 0; y < s.h; ++y)
     for (int x = 0; x < s.w; ++x) {
       const float g = in.mri ? trilinear(*in.mri, slice_index(in, s, x, y)) : 0.f;
@@ -121,14 +144,17 @@ void draw_slice(const SliceInputs& in, const SliceView& s, io::Image& img) {
 
 io::Image draw_slices(const Volume* mri, const Volume* labels, const Colours& colours, int width, int height) {
   const Volume& grid = mri ? *mri : *labels;
-  const Eigen::Vector3d mm = grid.dims.cast<double>().cwiseProduct(grid.spacing);
+  const std::pair<float, float> grey = window(mri);
+  Eigen::Vector3i lo, last;
+  crop(grid, mri, labels, grey, lo, last);
+  const Eigen::Vector3d mm = (last - lo + Eigen::Vector3i::Ones()).cast<double>().cwiseProduct(grid.spacing);
   const double gap_mm = 0.02 * std::max(mm.y() + mm.z(), mm.x() + mm.z());
   const double total_w = mm.y() + gap_mm + mm.z(), total_h = mm.x() + gap_mm + mm.z();
   const double px = std::min(width / total_w, height / total_h);
   const int wj = static_cast<int>(mm.y() * px), wk = static_cast<int>(mm.z() * px), hi = static_cast<int>(mm.x() * px);
   const int gap = static_cast<int>(gap_mm * px);
   io::Image img(std::max(1, wj + gap + wk), std::max(1, hi + gap + wk), 3, 255);
-  const SliceInputs in{grid, mri, labels, window(mri), colours, px, busiest_slices(grid, labels)};
+  const SliceInputs in{grid, mri, labels, grey, colours, px, busiest_slices(grid, labels), lo};
   draw_slice(in, {1, 0, 2, in.cross.z(), 0, 0, wj, hi}, img);         // k slice: j right, i up
   draw_slice(in, {2, 0, 1, in.cross.y(), wj + gap, 0, wk, hi}, img);   // j slice: k right, i up
   draw_slice(in, {1, 2, 0, in.cross.x(), 0, hi + gap, wj, wk}, img);   // i slice: j right, k up

@@ -107,10 +107,10 @@ void compare(Context& c, const Sequence& fem, const Sequence& lbs, const std::st
     std::vector<double> sorted(d.scalars.data(), d.scalars.data() + d.scalars.size());
     std::sort(sorted.begin(), sorted.end());
     d.scalar_max = std::max(0.05, sorted.empty() ? 0.0 : sorted[sorted.size() * 99 / 100]);
-    d.scalar_title = "FEM to skinning (mm)";
+    d.scalar_title = "mm";
     Panel dist;
     dist.meshes.push_back(std::move(d));
-    dist.caption = "distance, up to " + fixed(sorted.empty() ? 0.0 : sorted.back(), 2) + " mm";
+    dist.caption = "FEM to skinning: up to " + fixed(sorted.empty() ? 0.0 : sorted.back(), 2) + " mm";
     fig.panels.push_back(std::move(dist));
   }
   fig.columns = static_cast<int>(fig.panels.size());

@@ -7,6 +7,8 @@
 
 #include "hand/core/error.h"
 #include "hand/core/format.h"
+#include "hand/core/log.h"
+#include "hand/core/progress.h"
 #include "hand/io/mesh_io.h"
 #include "hand/io/tet_io.h"
 #include "hand/io/volume_io.h"
@@ -51,10 +53,12 @@ void set_views(const Context& c, Figure& fig, View fallback) {
 }  // namespace
 
 void write(Context& c, Figure fig, View fallback, const std::string& name) {
+  Timer t;
   set_views(c, fig, fallback);
   const std::string path = (c.out / name).string();
   render_to_png(fig, render_options(c), path);
   c.report.pictures.push_back(path);
+  log::verbose("hview: " + name + " rendered in " + fixed(t.seconds(), 2) + " s");
 }
 
 // --pose, else every pose that has `what`; a missing stage folder names its maker.
@@ -208,7 +212,8 @@ void tet_stage(Context& c) {
   tet_cut(c, std::move(mesh));
 }
 
-// The stage's pictures that exist in `out`, in the order of the stages (the contact sheet).
+// The stage's pictures that exist in `out`, in the order of the stages, for the contact sheet:
+// of the per-pose segmentation pictures the first two (p00's full bones and the next pose).
 std::vector<std::string> sheet_pictures(const Path& out) {
   std::vector<std::string> all;
   std::error_code ec;
@@ -223,6 +228,7 @@ std::vector<std::string> sheet_pictures(const Path& out) {
     for (const auto& p : all)
       if (fs::path(p).filename().string().rfind(prefix, 0) == 0) part.push_back(p);
     std::sort(part.begin(), part.end());
+    if (std::string(prefix) == "seg-" && part.size() > 2) part.resize(2);
     ordered.insert(ordered.end(), part.begin(), part.end());
   }
   return ordered;
@@ -235,6 +241,7 @@ void sheet_stage(Context& c) {
   fig.title = "mrihand: " + fs::absolute(c.dir).lexically_normal().filename().string();
   RenderOptions r = render_options(c);
   r.legend = false;
+  r.width *= 2, r.height *= 2;  // tiles of about half the pictures' size
   const std::string path = (c.out / "contact-sheet.png").string();
   render_to_png(fig, r, path);
   c.report.pictures.push_back(path);

@@ -76,22 +76,6 @@ vtkSmartPointer<vtkLookupTable> heat_table(double max) {
   return lut;
 }
 
-void add_scalar_bar(vtkRenderer* r, vtkLookupTable* lut, const std::string& title) {
-  vtkNew<vtkScalarBarActor> bar;
-  bar->SetLookupTable(lut);
-  bar->SetTitle(title.c_str());
-  bar->SetNumberOfLabels(5);
-  bar->SetOrientationToHorizontal();
-  bar->SetPosition(0.2, 0.03);
-  bar->SetPosition2(0.6, 0.1);
-  for (vtkTextProperty* t : {bar->GetTitleTextProperty(), bar->GetLabelTextProperty()}) {
-    t->SetColor(0.1, 0.1, 0.1);
-    t->ShadowOff();
-    t->ItalicOff();
-  }
-  r->AddActor2D(bar);
-}
-
 void style_surface(vtkProperty* p, const MeshItem& m) {
   p->SetColor(m.colour[0], m.colour[1], m.colour[2]);
   p->SetOpacity(m.opacity);
@@ -143,7 +127,7 @@ void drop_cavities(const TetMesh& mesh, Eigen::MatrixXi& F, Eigen::VectorXi& own
 
 }  // namespace
 
-bool add_mesh(vtkRenderer* r, const MeshItem& m) {
+void add_mesh(vtkRenderer* r, const MeshItem& m) {
   io::validate_mesh(m.mesh.V, m.mesh.F, m.name.empty() ? "mesh" : m.name);
   auto poly = to_polydata(m.mesh.V, m.mesh.F);
   vtkNew<vtkPolyDataMapper> mapper;
@@ -161,7 +145,6 @@ bool add_mesh(vtkRenderer* r, const MeshItem& m) {
     mapper->SetLookupTable(lut);
     mapper->SetScalarRange(lut->GetRange());
     mapper->ScalarVisibilityOn();
-    add_scalar_bar(r, lut, m.scalar_title);
   } else {
     mapper->ScalarVisibilityOff();
   }
@@ -169,7 +152,6 @@ bool add_mesh(vtkRenderer* r, const MeshItem& m) {
   actor->SetMapper(mapper);
   style_surface(actor->GetProperty(), m);
   r->AddActor(actor);
-  return m.opacity < 1.0;
 }
 
 void add_tets(vtkRenderer* r, const TetItem& item) {
@@ -250,6 +232,30 @@ void add_arrow(vtkRenderer* r, const Arrow& a) {
   actor->GetProperty()->SetColor(a.colour[0], a.colour[1], a.colour[2]);
   actor->GetProperty()->SetSpecular(0.3);
   r->AddActor(actor);
+}
+
+void add_colour_bar(vtkRenderer* r, const Eigen::Vector4i& box, int height, double max, const std::string& title,
+                    int font) {
+  vtkNew<vtkScalarBarActor> bar;
+  bar->SetLookupTable(heat_table(max));
+  bar->SetTitle(title.c_str());
+  bar->SetNumberOfLabels(5);
+  bar->SetLabelFormat("%.2f");
+  bar->SetOrientationToVertical();
+  bar->GetPositionCoordinate()->SetCoordinateSystemToViewport();
+  bar->GetPositionCoordinate()->SetValue(box[0], height - box[3]);
+  bar->GetPosition2Coordinate()->SetCoordinateSystemToViewport();
+  bar->GetPosition2Coordinate()->SetValue(box[2] - box[0], box[3] - box[1]);
+  bar->UnconstrainedFontSizeOn();
+  bar->SetBarRatio(0.35);
+  for (vtkTextProperty* t : {bar->GetTitleTextProperty(), bar->GetLabelTextProperty()}) {
+    t->SetColor(0.1, 0.1, 0.1);
+    t->SetFontSize(font);
+    t->ShadowOff();
+    t->ItalicOff();
+    t->BoldOff();
+  }
+  r->AddActor2D(bar);
 }
 
 void add_swatch(vtkRenderer* r, const Eigen::Vector4i& box, int height, const Eigen::Vector3d& colour) {

@@ -39,8 +39,9 @@ std::vector<MeshItem> posed_bones(const std::vector<MeshItem>& neutral, const ri
 /// Three orthogonal slices of `mri` through the bones, `labels` (same grid; may be null)
 /// blended in their bones' colours with their outlines drawn: the k slice (grid axes j right,
 /// i up) with the j slice (k right) beside it and the i slice (k up) below it, rows and columns
-/// aligned, lines where the slices cross; each slice through the most labelled voxels.
-/// Scaled to fit width x height at the voxels' physical aspect.
+/// aligned, lines where the slices cross; each slice through the most labelled voxels, cropped
+/// to the hand (tissue and labels, 3 mm around). Scaled to fit width x height at the voxels'
+/// physical aspect.
 /// Throws hand::Error naming `labels_what` when the labels are on another grid.
 ImageItem slices_item(std::shared_ptr<const Volume> mri, std::shared_ptr<const Volume> labels,
                       const rig::Skeleton& skeleton, const std::string& labels_what = "labels");

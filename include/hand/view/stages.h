@@ -7,11 +7,13 @@
 //                             cancellous bones of every pose
 //   reg    reg-poses.png      the registered full bones in every pose (the paper's Fig. 8)
 //   rig    rig.png            the joint axes at the joint centres (Fig. 10)
-//   tet    tet.png            the tets' materials on the skin and cut open (Fig. 12)
+//   tet    tet.png            the tets cut open: materials, bones, joint gaps (Fig. 12)
+//          tet-surface.png    the materials on the skin, palm and back
 //   sim    sim-NAME/fNNNN.png, skinning-NAME/fNNNN.png  every frame, bones posed by the rig
-//          sim-NAME-strip.png frames across the animation (Fig. 1)
+//          sim-NAME-strip.png frames across the animation (Fig. 1; sim-NAME-skinning-strip.png
+//                             when only hskin's frames exist)
 //          sim-NAME-vs-skinning.png  FEM beside skinning and their distance (Fig. 17)
-//   sheet  contact-sheet.png  every picture above in one
+//   sheet  contact-sheet.png  the pictures above in one, twice the --size (of seg-*, two)
 // With --pose a per-pose stage draws that pose alone (seg-pNN, bones-pNN, reg-pNN).
 #include <optional>
 #include <string>

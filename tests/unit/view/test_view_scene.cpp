@@ -119,19 +119,22 @@ TEST(ViewFrames, OutputNamesCarryTheFrameNumber) {
 }
 
 TEST(ViewSlices, LabelsShowInTheirBonesColoursAtThePhysicalAspect) {
-  // 40 x 60 x 10 voxels of 0.5 x 0.5 x 2 mm: 20 x 30 x 20 mm; mc2 (label) in a box.
+  // 40 x 60 x 10 voxels of 0.5 x 0.5 x 2 mm (20 x 30 x 20 mm); mc2 (label) in a bright box
+  // of 10 x 20 x 8 mm: the picture shows the box and 3 mm around it.
   const rig::Skeleton s = rig::default_skeleton();
   const int mc2 = s.bones[s.bone_index("mc2")].label;
   auto mri = std::make_shared<Volume>(Eigen::Vector3i(40, 60, 10), Eigen::Vector3d(0.5, 0.5, 2), 100.f);
   auto lab = std::make_shared<Volume>(Eigen::Vector3i(40, 60, 10), Eigen::Vector3d(0.5, 0.5, 2), 0.f);
   lab->kind = VoxelKind::Label;
   for (int k = 3; k < 7; ++k)
-    for (int j = 20; j < 40; ++j)
+    for (int j = 10; j < 50; ++j)
       for (int i = 10; i < 30; ++i) lab->at(i, j, k) = static_cast<float>(mc2), mri->at(i, j, k) = 300.f;
   const view::ImageItem item = view::slices_item(mri, lab, s);
   const io::Image img = item.draw(1000, 1000);
-  // Width: j (30 mm) + gap + k (20 mm); height: i (20 mm) + gap + k (20 mm); gap 2% of 50 mm.
-  EXPECT_NEAR(static_cast<double>(img.width) / img.height, 51.0 / 41.0, 0.02);
+  // Cropped (whole voxels, 3 mm padding): i 4..35 (16 mm), j 4..55 (26 mm), k 1..8 (16 mm).
+  // Width: j + gap + k; height: i + gap + k; the gap 2% of the larger sum.
+  const double gap = 0.02 * 42;
+  EXPECT_NEAR(static_cast<double>(img.width) / img.height, (42 + gap) / (32 + gap), 0.01);
   // Inside the bone (grey 1 at the window's top): 0.58 grey + 0.42 colour.
   const auto want = view::to_rgb8(0.58 * Eigen::Vector3d::Ones() + 0.42 * view::bone_colour("mc2"));
   int tinted = 0;
@@ -140,8 +143,9 @@ TEST(ViewSlices, LabelsShowInTheirBonesColoursAtThePhysicalAspect) {
       const std::uint8_t* p = &img.pixels[(static_cast<std::size_t>(y) * img.width + x) * 3];
       if (std::abs(p[0] - want[0]) < 3 && std::abs(p[1] - want[1]) < 3 && std::abs(p[2] - want[2]) < 3) ++tinted;
     }
-  // Three cuts through the box: 10 x 10 mm, 10 x 8 mm (twice) at 1000 / 51 px per mm.
-  EXPECT_GT(tinted, 0.8 * (100 + 80 + 80) * std::pow(1000.0 / 51, 2) * 0.8) << "mc2's inside is not tinted";
+  // Three cuts through the box: 10 x 20, 10 x 8 and 20 x 8 mm.
+  const double px_per_mm = 1000 / (42 + gap);
+  EXPECT_GT(tinted, 0.7 * (200 + 80 + 160) * px_per_mm * px_per_mm) << "mc2's inside is not tinted";
   auto other = std::make_shared<Volume>(Eigen::Vector3i(40, 60, 11), Eigen::Vector3d(0.5, 0.5, 2), 0.f);
   test::expect_error([&] { view::slices_item(mri, other, s, "seg.nii.gz"); }, {"seg.nii.gz", "grid"});
 }
