@@ -168,4 +168,37 @@ print(f"   hskin (linear blend skinning, same frames): volume change up to "
       f"{k['max_volume_change_percent']:.2f} %, skin up to {k['max_penetration_mm']:.2f} mm inside bones")
 PY
 echo "   frames: $subject/sim/opposition-start/ (hand.pvd for ParaView), $subject/skinning/opposition-start/"
+
+# 7. Pictures (hview; offscreen VTK, under xvfb-run where there is no display): the paper's
+# figures for the sample hand. For the thumb opposition (its Fig. 1) hskin skins the start, hrig
+# ik's four keyframes (the thumb at each fingertip) and the end; hview poses the bones by the rig.
+echo "-- hview: pictures of every stage (the paper's figures) -> $subject/pictures"
+python3 - "$subject/anim/opposition.csv" "$out/hrig-ik.json" "$subject/anim/opposition-keys.csv" <<'PY'
+import csv, json, sys
+rows = list(csv.reader(open(sys.argv[1])))
+header, frames = rows[0], rows[1:]
+t = [float(r[header.index("time")]) for r in frames]
+keys = [0.0] + [k["time_s"] for k in json.load(open(sys.argv[2]))["figures"]["keyframes"]] + [t[-1]]
+pick = sorted({min(range(len(t)), key=lambda i: abs(t[i] - k)) for k in keys})
+with open(sys.argv[3], "w", newline="") as f:
+    csv.writer(f, lineterminator="\n").writerows([header] + [frames[i] for i in pick])
+PY
+"$bin/hskin" --subject "$subject" --anim opposition-keys --quiet --summary "$out/hskin-keys.json"
+"$bin/hview" --subject "$subject" --stage all --quiet --summary "$out/hview.json"
+python3 - "$out/hview.json" "$subject/pictures" <<'PY'
+import json, os, sys
+j, pics = json.load(open(sys.argv[1])), sys.argv[2]
+written = [os.path.relpath(p, pics) for p in j["figures"]["pictures"]]
+frames = [p for p in written if os.sep in p]
+print(f"   {len(written) - len(frames)} figures and {len(frames)} frame pictures in {j['seconds']:.0f} s")
+for name, what in [("seg-p00.png", "segmentation over the scan (seg-pNN.png: every pose)"),
+                   ("reg-poses.png", "bones in all poses (the paper's Fig. 8)"),
+                   ("rig.png", "rig axes at the joint centres (Fig. 10)"),
+                   ("tet.png", "tets cut away, with materials (Fig. 12)"),
+                   ("sim-opposition-start-vs-skinning.png", "FEM beside skinning (Fig. 17)"),
+                   ("sim-opposition-keys-skinning-strip.png", "thumb opposition (Fig. 1)"),
+                   ("contact-sheet.png", "all of them on one sheet")]:
+    if name in written:
+        print(f"   {name:40s} {what}")
+PY
 echo "== results in $out"
