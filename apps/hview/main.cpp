@@ -160,6 +160,12 @@ int main(int argc, char** argv) {
     bool view_given = false;
     const view::RenderOptions r = render_options(o, view_given);
     rerun_under_xvfb(argc, argv);
+    std::string why;
+    if (!view::display_available(&why)) {
+      log::error(why + "; hview renders with VTK, which needs one: install xvfb (scripts/setup.sh) or run "
+                       "under xvfb-run -a");
+      return kExitUsage;
+    }
     return subject_mode ? run_subject(o, r, view_given, tool) : run_files(o, r, tool);
   });
 }

@@ -79,6 +79,9 @@ absent pics/cam.png
 echo hi > notes.txt
 expect 2 "notes.txt" -- "$BIN/hview" notes.txt --out pics/notes.png
 absent pics/notes.png
+# No display and no xvfb-run to start one (HAND_VIEW_XVFB: already tried): exit 1, nothing written.
+expect 1 "xvfb" -- env -u DISPLAY HAND_VIEW_XVFB=1 "$BIN/hview" bones --out pics/nodisplay.png
+absent pics/nodisplay.png
 expect 1 "WIDTHxHEIGHT" -- "$BIN/hview" bones --out pics/size.png --size big
 expect 1 "" -- "$BIN/hview" bones
 expect 1 "" -- "$BIN/hview" --subject . --out pics
@@ -98,7 +101,8 @@ for p in p00 p01 p02; do
 done
 cp "$S/truth/rig.json" "$J/rig/rig.json"
 expect 0 "pictures in" -- "$BIN/hview" --subject "$J" --stage all --size 800x500 --summary all.json
-for f in seg-p00 bones-p00-full bones-poses reg-poses rig contact-sheet; do picture "$J/pictures/$f.png" 800 500; done
+for f in seg-p00 bones-p00-full bones-poses reg-poses rig; do picture "$J/pictures/$f.png" 800 500; done
+picture "$J/pictures/contact-sheet.png" 1600 1000  # twice --size
 CHECKS=$((CHECKS + 1))
 python3 - all.json <<'PY' || fail "stage all: wrong pictures"
 import json, os, sys
