@@ -163,12 +163,16 @@ Figure figure_from_files(const std::vector<std::string>& paths, const rig::Skele
   FileScene s;
   for (const auto& p : paths) add_file(s, p, skeleton);
   if (s.rig && frame) *frame = hand_frame(*s.rig);
-  const bool inside = !s.panel.tets.empty() || std::any_of(s.panel.meshes.begin(), s.panel.meshes.end(),
-                                                           [](const MeshItem& m) { return m.style == Style::Bone; });
+  const bool bones = std::any_of(s.panel.meshes.begin(), s.panel.meshes.end(),
+                                 [](const MeshItem& m) { return m.style == Style::Bone; });
+  const bool inside = bones || !s.panel.tets.empty();
   for (auto& m : s.panel.meshes)
     if (m.style == Style::Skin && inside) m.opacity = 0.35;
   if (cut)
-    for (auto& t : s.panel.tets) t = cut_tets(std::move(t.mesh), s.rig.get(), (frame ? *frame : HandFrame{}).dorsal);
+    for (auto& t : s.panel.tets) {
+      t = cut_tets(std::move(t.mesh), s.rig.get(), (frame ? *frame : HandFrame{}).dorsal);
+      t.hide_cavities = bones;  // the bones given show in the cavities
+    }
   Figure fig;
   if (!s.panel.meshes.empty() || !s.panel.tets.empty() || !s.panel.arrows.empty()) fig.panels.push_back(std::move(s.panel));
   if (s.rig) fig.legend = rig_legend();

@@ -54,7 +54,8 @@ TetItem cut_tets(TetMesh mesh, const rig::Rig* rig, const Eigen::Vector3d& norma
 
 /// The files of hview's explicit mode as one figure: mesh files and folders of meshes
 /// (read_mesh_item; a skin translucent when bones or tets are shown with it), tet meshes
-/// (.vtu .node .ele .msh .veg; with `cut` their dorsal half cut away), rig.json (its axes; its hand frame in
+/// (.vtu .node .ele .msh .veg; with `cut` their dorsal half cut away, and with bone meshes
+/// given their cavities left open), rig.json (its axes; its hand frame in
 /// *frame), volumes (the first an MRI, a second one or an integer-typed one its labels: a
 /// slices panel beside the 3D panel). Throws hand::Error naming a file that is missing, bad,
 /// or of no kind above.
