@@ -11,7 +11,8 @@ MK="$SRC/scripts/pipeline.mk"
 W="$WORK/subject"
 mkdir -p "$W" && cp -r "$S/skeleton.json" "$S/mri" "$S/seeds" "$S/skin" "$W/"
 pip_flexion "$W/skeleton.json" "$W/anim/flex.csv" 3 5
-mk() { make -f "$MK" SUBJECT="$W" BIN="$BIN" "$@"; }
+# HVIEW= leaves the pictures out of "all": they are hview's to test (cli.hview, view.render).
+mk() { make -f "$MK" SUBJECT="$W" BIN="$BIN" HVIEW= "$@"; }
 
 # plan NAME ARGS...: the tool commands `make -n ARGS` would run, one per line, into NAME.txt.
 plan() {
@@ -60,7 +61,7 @@ runs fresh 10 "hseg --subject $W --pose p00 " "hseg --subject $W --pose p02 " \
 # Fewer poses: what mri/ holds (seeds of other poses do not count).
 mkdir -p two/mri && cp -r "$W/seeds" "$W/skeleton.json" two/ && ln -s "$W/mri/p00.nii.gz" "$W/mri/p01.nii.gz" two/mri/
 expect 0 "p00 p01" -- make -f "$MK" SUBJECT=two BIN="$BIN" -s poses
-make -f "$MK" SUBJECT=two BIN="$BIN" -n all 2>&1 | sed -n "s|^$BIN/||p" > two.txt
+make -f "$MK" SUBJECT=two BIN="$BIN" HVIEW= -n all 2>&1 | sed -n "s|^$BIN/||p" > two.txt
 runs two 8 "hseg --subject two --pose p01 " "hsurf --subject two --pose p01 "
 not_runs two "--pose p02"
 

@@ -209,8 +209,8 @@ stop_cluster
 # ---- The same subject through Make: the same outputs --------------------------------------------------
 M="$WORK/make"
 copy_inputs "$M"
-expect 0 "" -- make -f "$SRC/scripts/pipeline.mk" SUBJECT="$M" BIN="$BIN" -j2 all ANIM=flex CHUNK=2
-expect 0 "" -- make -f "$SRC/scripts/pipeline.mk" SUBJECT="$G" BIN="$BIN" -q all ANIM=flex CHUNK=2
+expect 0 "" -- make -f "$SRC/scripts/pipeline.mk" SUBJECT="$M" BIN="$BIN" HVIEW= -j2 all ANIM=flex CHUNK=2
+expect 0 "" -- make -f "$SRC/scripts/pipeline.mk" SUBJECT="$G" BIN="$BIN" HVIEW= -q all ANIM=flex CHUNK=2
 CHECKS=$((CHECKS + 1))
 python3 - "$G" "$M" <<'PY' || fail "the Slurm run's outputs differ from the Make run's"
 import csv, filecmp, json, os, sys
