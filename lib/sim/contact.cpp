@@ -195,7 +195,7 @@ ContactReport SkinCollider::detect(const Eigen::MatrixXd& X, double stiffness, s
   tbb::enumerable_thread_specific<std::vector<Found>> local;
   tbb::parallel_for(std::size_t(0), n, [&](std::size_t i) {
     const Eigen::Vector3d x = x_of(static_cast<int>(i));
-    const Eigen::Vector3d nx = vertex_normal(static_cast<int>(i));
+    Eigen::Vector3d nx = Eigen::Vector3d::Zero();  // the vertex's normal, once a face is behind it
     flann::Matrix<double> q(const_cast<double*>(rows.data() + 3 * i), 1, 3);
     std::vector<std::vector<int>> idx;
     std::vector<std::vector<double>> d2;
@@ -219,6 +219,7 @@ ContactReport SkinCollider::detect(const Eigen::MatrixXd& X, double stiffness, s
         if (s >= 0 || -s < 0.5 * d || d > m.search || d <= deepest.depth) continue;
         // Two sheets pressed together face each other; a vertex whose own normal agrees with
         // the face's lies in one buckled sheet (the wrinkles of a flexion crease), not in contact.
+        if (nx.isZero()) nx = vertex_normal(static_cast<int>(i));
         if (nx.dot(nn) > -kFacingCos) continue;
         deepest = {m.vertex[i], {m.vertex[i], p, nn, stiffness}, d};
       }
