@@ -46,14 +46,15 @@ double median(std::vector<double> v) {
 }
 
 void report_figures(cli::Tool& tool, const sim::RunReport& r) {
-  std::vector<double> seconds, iterations, factorize, assemble;
+  std::vector<double> seconds, iterations, factorize, assemble, factorizations;
   double max_pen = 0, max_self = 0;
   int self = 0, inverted = 0;
   for (const sim::FrameResult& f : r.solved) {
     seconds.push_back(f.seconds);
     iterations.push_back(f.newton_iterations);
     if (f.factorizations) factorize.push_back(f.factorize_seconds / f.factorizations);
-    assemble.push_back(f.assemble_seconds / (f.factorizations + f.continuation_steps));
+    assemble.push_back(f.assemble_seconds / (f.newton_iterations + f.continuation_steps));
+    factorizations.push_back(f.factorizations);
     max_pen = std::max(max_pen, f.max_penetration_mm);
     max_self = std::max(max_self, f.max_self_penetration_mm);
     self = std::max(self, f.self_contacts);
@@ -67,6 +68,7 @@ void report_figures(cli::Tool& tool, const sim::RunReport& r) {
   tool.summary().set("median_seconds_per_frame", median(seconds));
   tool.summary().set("median_newton_iterations", median(iterations));
   tool.summary().set("median_factorize_seconds", median(factorize));
+  tool.summary().set("median_factorizations", median(factorizations));
   tool.summary().set("median_assemble_seconds", median(assemble));
   tool.summary().set("max_penetration_mm", max_pen);
   tool.summary().set("max_self_penetration_mm", max_self);
@@ -84,7 +86,7 @@ namespace {
 struct Args {
   std::string subject, tet, rig, skeleton, anim, out, frames, embed;
   sim::RunOptions o;
-  bool no_self = false, no_bone = false, allow_unconverged = false, no_vtu = false;
+  bool no_self = false, no_bone = false, allow_unconverged = false, no_vtu = false, factorize_every_step = false;
 };
 
 void add_options(CLI::App& app, Args& a) {
@@ -126,6 +128,9 @@ void add_options(CLI::App& app, Args& a) {
                  "Largest change of any DOF per solve, degrees (bigger steps are split)")
       ->capture_default_str()
       ->check(CLI::Range(0.1, 360.0));
+  app.add_flag("--factorize-every-step", a.factorize_every_step,
+               "A new Cholesky factorization for every Newton step (default: conjugate gradients on the last one "
+               "while they converge in a few iterations)");
   app.add_flag("--checkpoint", o.checkpoint, "Keep finished frames and resume a killed run from its last one");
   app.add_flag("--allow-unconverged", a.allow_unconverged, "Exit 0 even when a frame did not converge");
   app.add_flag("--bones", o.bones, "Also bones/NAME/<bone>.obj per frame");
@@ -157,13 +162,15 @@ int main(int argc, char** argv) {
     }
     o.sim.self_collision = !args.no_self;
     o.sim.bone_collision = !args.no_bone;
+    o.sim.solve.reuse_factorization = !args.factorize_every_step;
     o.vtu = !args.no_vtu;
     o.options_key = std::to_string(o.sim.spring) + "," + std::to_string(o.sim.contact_stiffness) + "," +
                     std::to_string(o.sim.self_collision) + std::to_string(o.sim.bone_collision) + "," +
                     std::to_string(o.sim.solve.gradient_tolerance) + "," +
                     std::to_string(o.sim.solve.absolute_gradient_tolerance) + "," +
                     std::to_string(o.sim.solve.newton_step_tolerance) + "," + std::to_string(o.sim.solve.max_iterations) +
-                    "," + std::to_string(o.sim.continuation_deg) + "," + surface_path;
+                    "," + std::to_string(o.sim.continuation_deg) + "," + std::to_string(o.sim.solve.reuse_factorization) + "," +
+                    surface_path;
     Timer total;
     const sim::SimInputs in = sim::read_sim_inputs(tet, rig, skeleton);
     const rig::Animation animation = sim::load_checked_animation(anim, in.skeleton, in.rig);

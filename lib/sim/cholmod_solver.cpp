@@ -20,6 +20,16 @@ struct CholmodSolver::Impl {
     // Quiet: "not positive definite" is a result factorize() reports, other failures throw
     // with CHOLMOD's status.
     common.print = 0;
+    // The ordering with the least fill of AMD, METIS and CHOLMOD's nested dissection: the
+    // analysis is done once per mesh and the factorization every Newton step. Measured on a
+    // 38,574-tet hand (29,670 DOFs): AMD 5.95M nonzeros in L and 2.8 GFlop per factorization,
+    // METIS 5.58M and 2.2 GFlop, nested dissection 5.55M and 2.3 GFlop (0.58 s against
+    // AMD's 0.68-0.77 s, one thread).
+    common.nmethods = 3;
+    common.method[0].ordering = CHOLMOD_AMD;
+    common.method[1].ordering = CHOLMOD_METIS;
+    common.method[2].ordering = CHOLMOD_NESDIS;
+    common.postorder = 1;
   }
   ~Impl() {
     if (L) cholmod_free_factor(&L, &common);
@@ -98,6 +108,8 @@ void CholmodSolver::solve(const Eigen::VectorXd& b, Eigen::VectorXd& x) {
   x = Eigen::Map<const Eigen::VectorXd>(static_cast<const double*>(X->x), b.size());
   cholmod_free_dense(&X, &impl_->common);
 }
+
+bool CholmodSolver::factorized() const { return impl_->factorized; }
 
 long CholmodSolver::analyzed_size() const { return impl_->L ? static_cast<long>(impl_->L->n) : 0; }
 

@@ -157,12 +157,19 @@ struct Simulator::Impl {
   // relative motions with the harmonic weights (linear blend skinning of the last solution),
   // so that every constrained vertex starts on its target and the tissue between follows.
   // As much of it as inverts no tet.
-  void predict(const std::vector<rig::Rigid>& B_from, const std::vector<rig::Rigid>& B_to, Eigen::MatrixXd& X) const {
+  // Then, while the prediction carries a vertex unseen into a surface (skinning folds the two
+  // sides of a closing crease through each other), only half as much of it.
+  void predict(const std::vector<rig::Rigid>& B_from, const std::vector<rig::Rigid>& B_to,
+               const ContactSearch& contacts, Eigen::MatrixXd& X) const {
     std::vector<Eigen::Isometry3d> M(B_to.size());
     for (std::size_t b = 0; b < B_to.size(); ++b) M[b] = B_to[b] * B_from[b].inverse();
     Eigen::MatrixXd P = skin::lbs(X, weights, M);
     if (fade_near_inversions(X, P - X, P)) {
-      X.swap(P);
+      const Eigen::MatrixXd D = P - X;
+      double a = 1;
+      for (; a > 1e-3 && crosses_unseen(contacts, {}, X, P, o.solve.new_contact_depth); a *= 0.5) P = X + 0.5 * a * D;
+      if (a < 1) log::verbose("predictor: " + fixed(a, 4) + " of the blend (more carries skin through skin)");
+      if (a > 1e-3) X.swap(P);
       return;
     }
     // Still tangled: the largest part of the blend that inverts no tet; Newton does the rest.
@@ -249,14 +256,15 @@ FrameResult Simulator::solve(const rig::Angles& from, const rig::Angles& to, Eig
   for (int s = 1; s <= r.continuation_steps; ++s) {
     const std::vector<rig::Rigid> B_from = B;
     B = bones(blend(from, to, static_cast<double>(s) / r.continuation_steps));
-    if (m.o.predict) m.predict(B_from, B, X);
+    if (m.o.predict) m.predict(B_from, B, contacts, X);
     const std::vector<Spring> springs = bone_springs(m.in.constraints, B, m.o.spring);
     r.solve = static_solve(*m.model, springs, m.o.solve, X, contacts, m.chol.get());
     r.newton_iterations += r.solve.iterations;
     r.factorize_seconds += r.solve.factorize_seconds;
     r.assemble_seconds += r.solve.assemble_seconds;
     r.contact_seconds += r.solve.contact_seconds;
-    r.factorizations += r.solve.iterations;
+    r.factorizations += r.solve.factorizations;
+    r.cg_iterations += r.solve.cg_iterations;
     r.converged = r.converged && r.solve.status == SolveStatus::Converged;
   }
   if (!(r.solve.min_J > 0)) {  // the line search keeps every J > 0: counted only if not

@@ -113,22 +113,61 @@ double total_energy(const ElasticModel& model, const std::vector<Spring>& spring
   return model.energy(X) + spring_energy(X, springs) + penalty_energy(X, penalties);
 }
 
-// After a full step was accepted: doubled while the energy keeps falling, no tet inverts and
-// no vertex moves more than max_expanded_move. Where the projected Hessian is far stiffer than
-// the true one (compressed tissue in a flexion crease, whose StVK part has negative curvature),
-// full Newton steps crawl: measured 45 steps in a row at |g| 0.003-0.006 N, each lowering the
-// energy by 1e-4 N mm. Returns the step length taken (1, 2, 4, ...).
-double expand_step(const ElasticModel& model, const std::vector<Spring>& springs,
-                   const std::vector<PlanePenalty>& penalties, const StaticSolveOptions& o, const Eigen::MatrixXd& X,
-                   const Eigen::MatrixXd& D, double energy, StaticSolveSummary& s, Eigen::MatrixXd& X_new) {
+// Guards a step against contacts that no held plane sees: a vertex that was in front of a
+// surface at the step's start and that a fresh search finds behind it by more than
+// StaticSolveOptions::new_contact_depth (beyond what its held plane accounts for) has passed
+// into that surface within one step. Without the guard the two sides of a closing flexion fold
+// passed 2-3 mm into each other before the next search found them, and their penalties then
+// held Newton at |g| 0.05 N. Only crossings count: a vertex the search at the start did not
+// report although it was already behind the surface (the facing test of skin contact turns
+// on as a fold closes) is no reason to stop a step, or no step could be taken.
+class ContactGuard {
+ public:
+  ContactGuard(const ContactSearch& search, const std::vector<PlanePenalty>& held, const Eigen::MatrixXd& X,
+               double depth)
+      : search_(search), held_(held), X_(X), depth_(depth) {}
+  // True when a vertex of Y crossed unseen into a surface since X.
+  bool passed_through(const Eigen::MatrixXd& Y) const {
+    const auto t = Clock::now();
+    const bool crossed = crosses_unseen(search_, held_, X_, Y, depth_);
+    seconds += since(t);
+    return crossed;
+  }
+  mutable double seconds = 0;  ///< in passed_through()
+
+ private:
+  const ContactSearch& search_;
+  const std::vector<PlanePenalty>& held_;
+  const Eigen::MatrixXd& X_;
+  double depth_;
+};
+
+// One Newton step's line search: the energy with the held planes, and the guards on a trial.
+struct StepContext {
+  const ElasticModel& model;
+  const std::vector<Spring>& springs;
+  const std::vector<PlanePenalty>& penalties;
+  const StaticSolveOptions& o;
+  const ContactGuard& guard;
+  double energy(const Eigen::MatrixXd& Y) const { return total_energy(model, springs, penalties, Y); }
+};
+
+// After a full step was accepted: doubled while the energy keeps falling, no tet inverts, no
+// vertex moves more than max_expanded_move and none passes unseen into a surface. Where the
+// projected Hessian is far stiffer than the true one (compressed tissue in a flexion crease,
+// whose StVK part has negative curvature), full Newton steps crawl: measured 45 steps in a row
+// at |g| 0.003-0.006 N, each lowering the energy by 1e-4 N mm. Returns the step length taken
+// (1, 2, 4, ...).
+double expand_step(const StepContext& c, const Eigen::MatrixXd& X, const Eigen::MatrixXd& D, double energy,
+                   StaticSolveSummary& s, Eigen::MatrixXd& X_new) {
   const double longest = D.rowwise().norm().maxCoeff();
   double a = 1;
   Eigen::MatrixXd trial;
-  for (int k = 0; k < o.max_step_doublings && 2 * a * longest <= o.max_expanded_move; ++k) {
+  for (int k = 0; k < c.o.max_step_doublings && 2 * a * longest <= c.o.max_expanded_move; ++k) {
     trial = X + 2 * a * D;
-    if (!(model.min_jacobian(trial) > 0)) break;
-    const double e = total_energy(model, springs, penalties, trial);
-    if (!(e < energy)) break;
+    if (!(c.model.min_jacobian(trial) > 0)) break;
+    const double e = c.energy(trial);
+    if (!(e < energy) || c.guard.passed_through(trial)) break;
     energy = e;
     a *= 2;
     X_new.swap(trial);
@@ -137,22 +176,30 @@ double expand_step(const ElasticModel& model, const std::vector<Spring>& springs
   return a;
 }
 
-// Backtracking from the full Newton step: halve while a tet inverts or the energy does not
-// decrease enough. Returns the step length, 0 when none was found.
-double line_search(const ElasticModel& model, const std::vector<Spring>& springs,
-                   const std::vector<PlanePenalty>& penalties, const StaticSolveOptions& o, const Eigen::MatrixXd& X,
-                   const Eigen::MatrixXd& D, double energy, double slope,
-                   StaticSolveSummary& s, Eigen::MatrixXd& X_new) {
+// Backtracking from the full Newton step: halve while a tet inverts, a vertex passes unseen
+// into a surface (`guarded` is then set), or the energy does not decrease enough. Returns the
+// step length, 0 when none was found.
+double line_search(const StepContext& c, const Eigen::MatrixXd& X, const Eigen::MatrixXd& D, double energy,
+                   double slope, StaticSolveSummary& s, Eigen::MatrixXd& X_new, bool& guarded) {
   double a = 1;
-  for (int k = 0; k <= o.max_line_search; ++k, a *= 0.5) {
+  guarded = false;
+  for (int k = 0; k <= c.o.max_line_search; ++k, a *= 0.5) {
     X_new = X + a * D;
-    if (!(model.min_jacobian(X_new) > 0)) {
+    if (!(c.model.min_jacobian(X_new) > 0)) {
       ++s.inversion_halvings;
       ++s.line_search_halvings;
       continue;
     }
-    const double e = total_energy(model, springs, penalties, X_new);
-    if (e <= energy + o.armijo * a * slope) return a < 1 ? a : expand_step(model, springs, penalties, o, X, D, e, s, X_new);
+    const double e = c.energy(X_new);
+    if (e <= energy + c.o.armijo * a * slope) {
+      if (c.guard.passed_through(X_new)) {
+        guarded = true;
+        ++s.contact_halvings;
+        ++s.line_search_halvings;
+        continue;
+      }
+      return a < 1 || guarded ? a : expand_step(c, X, D, e, s, X_new);
+    }
     ++s.line_search_halvings;
   }
   return 0;
@@ -196,6 +243,60 @@ bool contacts_missed(const ContactSearch& search, const Eigen::MatrixXd& X,
   return false;
 }
 
+// Conjugate gradients on H x = b (H: the upper triangle of a symmetric positive definite
+// matrix), preconditioned by the factorization chol holds (of an earlier H). True when
+// |H x - b| <= tolerance |b| within max_iterations; `iterations` counts them either way.
+bool preconditioned_cg(const Eigen::SparseMatrix<double>& H, const Eigen::VectorXd& b, CholmodSolver& chol,
+                       double tolerance, int max_iterations, Eigen::VectorXd& x, int& iterations) {
+  x.setZero(b.size());
+  Eigen::VectorXd r = b, z, q;
+  const double stop = tolerance * b.norm();
+  chol.solve(r, z);
+  Eigen::VectorXd p = z;
+  double rz = r.dot(z);
+  for (int k = 0; k < max_iterations; ++k) {
+    q.noalias() = H.selfadjointView<Eigen::Upper>() * p;
+    const double pq = p.dot(q);
+    if (!(pq > 0) || !(rz > 0)) return false;
+    const double alpha = rz / pq;
+    x += alpha * p;
+    r -= alpha * q;
+    ++iterations;
+    if (r.norm() <= stop) return true;
+    chol.solve(r, z);
+    const double rz_next = r.dot(z);
+    p = z + (rz_next / rz) * p;
+    rz = rz_next;
+  }
+  return false;
+}
+
+// The Newton step d = H^-1 b: by CG on the factorization chol already holds when that
+// converges (StaticSolveOptions::reuse_factorization), else by a new factorization. False when
+// H is not positive definite.
+bool newton_step(const Eigen::SparseMatrix<double>& H, const Eigen::VectorXd& b, const StaticSolveOptions& o,
+                 CholmodSolver& chol, StaticSolveSummary& s, Eigen::VectorXd& d) {
+  auto t = Clock::now();
+  const bool reused = o.reuse_factorization && chol.factorized() &&
+                      preconditioned_cg(H, b, chol, o.reuse_tolerance, o.reuse_max_cg, d, s.cg_iterations);
+  s.linear_solve_seconds += since(t);
+  if (reused) return true;
+  if (chol.analyzed_size() != H.rows()) {  // the pattern is the model's: once per solver
+    t = Clock::now();
+    chol.analyze(H);
+    s.analyze_seconds = since(t);
+  }
+  t = Clock::now();
+  const bool ok = chol.factorize(H);
+  s.factorize_seconds += since(t);
+  ++s.factorizations;
+  if (!ok) return false;
+  t = Clock::now();
+  chol.solve(b, d);
+  s.linear_solve_seconds += since(t);
+  return true;
+}
+
 }  // namespace
 
 const char* to_string(SolveStatus s) {
@@ -207,6 +308,23 @@ const char* to_string(SolveStatus s) {
     case SolveStatus::InvertedStart: return "inverted_start";
   }
   return "unknown";
+}
+
+bool crosses_unseen(const ContactSearch& search, const std::vector<PlanePenalty>& held, const Eigen::MatrixXd& X,
+                    const Eigen::MatrixXd& Y, double depth) {
+  if (!search || !(depth > 0)) return false;
+  std::vector<PlanePenalty> now;
+  search(Y, now);
+  std::vector<double> pushed(static_cast<std::size_t>(Y.rows()), 0.0);
+  for (const PlanePenalty& c : held) {  // what the held planes already push back
+    double& h = pushed[static_cast<std::size_t>(c.vertex)];
+    h = std::max(h, penetration(c, Y.row(c.vertex).transpose()));
+  }
+  for (const PlanePenalty& c : now)
+    if (penetration(c, Y.row(c.vertex).transpose()) > pushed[static_cast<std::size_t>(c.vertex)] + depth &&
+        penetration(c, X.row(c.vertex).transpose()) <= 0)
+      return true;
+  return false;
 }
 
 double spring_energy(const Eigen::MatrixXd& X, const std::vector<Spring>& springs) {
@@ -280,20 +398,15 @@ StaticSolveSummary static_solve(const ElasticModel& model, const std::vector<Spr
     if (s.iterations >= o.max_iterations)
       return finish(SolveStatus::MaxIterations,
                     "no convergence in " + std::to_string(o.max_iterations) + " iterations");
-    if (chol.analyzed_size() != H.rows()) {  // the pattern is the model's: once per solver
-      t = Clock::now();
-      chol.analyze(H);
-      s.analyze_seconds = since(t);
-    }
-    t = Clock::now();
-    const bool ok = chol.factorize(H);
-    s.factorize_seconds += since(t);
-    if (!ok) return finish(SolveStatus::FactorizationFailed, chol.message());
-    chol.solve(-ev.g, d);
-      const double slope = ev.g.dot(d);
+    if (!newton_step(H, -ev.g, o, chol, s, d)) return finish(SolveStatus::FactorizationFailed, chol.message());
+    const double slope = ev.g.dot(d);
     // X is #V by 3 column-major; d is vertex-major: its transpose-view.
     const Eigen::MatrixXd D = Eigen::Map<const Eigen::MatrixXd>(d.data(), 3, X.rows()).transpose();
-    const double step = line_search(model, springs, penalties, o, X, D, ev.energy, slope, s, X_new);
+    const ContactGuard guard(contacts, penalties, X, o.new_contact_depth);
+    bool guarded = false;
+    const double step = line_search({model, springs, penalties, o, guard}, X, D, ev.energy, slope, s, X_new, guarded);
+    s.contact_seconds += guard.seconds;
+    if (guarded) frozen = false;  // the planes must be found again where the step was stopped
     if (step == 0)
       return finish(SolveStatus::LineSearchFailed,
                     "no decrease along the Newton step after " +
@@ -330,7 +443,7 @@ StaticSolveSummary static_solve(const ElasticModel& model, const std::vector<Spr
     log::verbose("newton " + std::to_string(s.iterations) + ": |g| " + std::to_string(s.gradient_norm) + ", E " +
                  std::to_string(ev.energy) + ", " + std::to_string(s.contacts) + " contacts, step " +
                  fixed(step, 4) + ", moved " + fixed(moved, 5) + " mm, min J " +
-                 fixed(s.min_J, 3) + ", " + fixed(since(t0), 1) + " s");
+                 fixed(s.min_J, 3) + (guarded ? ", stopped before a contact" : "") + ", " + fixed(since(t0), 1) + " s");
   }
 }
 

@@ -224,7 +224,7 @@ void run_opposition(const fs::path& subject, const SizeCase& c) {
     seconds.push_back(r.seconds);
     iterations.push_back(r.newton_iterations);
     if (r.factorizations) factorize.push_back(r.factorize_seconds / r.factorizations);
-    assemble.push_back(r.assemble_seconds / (r.factorizations + r.continuation_steps));
+    assemble.push_back(r.assemble_seconds / (r.newton_iterations + r.continuation_steps));
     converged += r.converged;
     self_contacts = std::max(self_contacts, r.self_contacts);
     penetration = std::max(penetration, r.max_penetration_mm);

@@ -60,9 +60,10 @@ a, b = verts(sys.argv[1]), verts(sys.argv[2])
 assert len(a) == len(b)
 d = [sum((x - y) ** 2 for x, y in zip(p, q)) ** 0.5 for p, q in zip(a, b)]
 print(f"chunk vs sequential: max {max(d):.2e} mm, mean {sum(d) / len(d):.2e} mm")
-# measured: max 4.3e-4 mm, mean 1.2e-6 mm (the solves stop on a full Newton step of at most
-# 1e-3 mm, with the frozen contact planes checked against a fresh search at the solution)
-assert max(d) <= 6.5e-4
+# measured: max 1.07e-4 mm, mean 3.0e-6 mm (the solves stop on a full Newton step of at most
+# 1e-3 mm, with the frozen contact planes checked against a fresh search at the solution; CG
+# on an earlier factorization and the contact guard in the line search)
+assert max(d) <= 1.6e-4
 PY
 [ -e chunk/frames-2-3.csv ] || fail "chunk/frames-2-3.csv missing"
 

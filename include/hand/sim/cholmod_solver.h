@@ -32,6 +32,9 @@ class CholmodSolver {
   /// @param[out] x  n solution
   void solve(const Eigen::VectorXd& b, Eigen::VectorXd& x);
 
+  /// Whether solve() may be called: the last factorize() succeeded.
+  bool factorized() const;
+
   /// Why the last factorize() failed, empty after a success.
   const std::string& message() const { return message_; }
   /// The order of the analyzed matrix, 0 before analyze().

@@ -73,7 +73,8 @@ struct FrameResult {
   double max_self_penetration_mm = 0;
   double seconds = 0;
   double factorize_seconds = 0, assemble_seconds = 0, contact_seconds = 0;  ///< over all steps
-  int factorizations = 0;
+  int factorizations = 0;           ///< Newton steps not solved by CG on an earlier factorization
+  int cg_iterations = 0;
 };
 
 /// The FEM model and contact searches of one tet mesh, built once and used for every frame.

@@ -34,6 +34,17 @@ struct StaticSolveOptions {
   /// gradient test does not: the tissue is so soft (E 2-6 kPa) that |g| 1e-3 N left a vertex
   /// 0.03 mm from the minimum, in a mode of about 0.02 N/mm. 0: off.
   double newton_step_tolerance = 0;
+  /// The Newton system H d = -g is first solved by conjugate gradients preconditioned with
+  /// the last factorization (of an earlier iteration, or of the previous frame): when they
+  /// reach |H d + g| <= reuse_tolerance |g| in at most reuse_max_cg iterations, no new
+  /// factorization is made. Otherwise H is factorized. false: H is factorized every iteration.
+  /// Measured on a 38,574-tet hand (PIP flexion in 10-degree frames, 15-18 Newton steps a
+  /// frame): a factorization 0.6-0.7 s, a CG iteration about 25 ms (a product with H and two
+  /// triangular solves); 2-5 factorizations a frame instead of 15-18, frames 5.8-7.2 s instead
+  /// of 11-15 s. Tolerance 1e-3 took 2-3 times the CG iterations for the same Newton steps.
+  bool reuse_factorization = true;
+  double reuse_tolerance = 1e-2;
+  int reuse_max_cg = 20;
   /// Step halvings before the line search gives up.
   int max_line_search = 40;
   /// A full step that was accepted is doubled up to this many times while the energy keeps
@@ -55,6 +66,11 @@ struct StaticSolveOptions {
   int contact_freeze_iterations = 12;
   double contact_slack = 0.002;
   int max_contact_rounds = 3;
+  /// The line search halves a step after which a fresh contact search finds a vertex that was
+  /// in front of a surface at the step's start behind it by more than this (mm), beyond what
+  /// its held plane accounts for: contacts are found before a surface is passed through, not
+  /// after (the planes are then found again). 0: off.
+  double new_contact_depth = 0.05;
 };
 
 enum class SolveStatus {
@@ -74,6 +90,7 @@ struct StaticSolveSummary {
   int line_search_halvings = 0;    ///< over all iterations
   int inversion_halvings = 0;      ///< of those, halvings for a tet with J <= 0
   int step_doublings = 0;          ///< over all iterations: full steps made longer
+  int contact_halvings = 0;        ///< of the halvings, for a vertex passing unseen into a surface
   double initial_gradient_norm = 0;
   double gradient_norm = 0;        ///< N
   double energy = 0;               ///< elastic + springs (N mm)
@@ -83,6 +100,9 @@ struct StaticSolveSummary {
   double assemble_seconds = 0;     ///< energy + gradient + Hessian, all iterations
   double factorize_seconds = 0;    ///< CHOLMOD numeric factorizations, all iterations
   double analyze_seconds = 0;      ///< CHOLMOD symbolic analysis (once)
+  double linear_solve_seconds = 0; ///< triangular solves and CG, all iterations
+  int factorizations = 0;          ///< numeric factorizations (iterations not solved by CG)
+  int cg_iterations = 0;           ///< over all iterations, those that failed included
   double contact_seconds = 0;      ///< contact searches, all iterations
   int contacts = 0;                ///< active plane penalties at the solution
   int contact_rounds = 0;          ///< times the frozen planes were found again
@@ -92,13 +112,21 @@ struct StaticSolveSummary {
 /// Called at the start of every Newton iteration; the planes stay fixed for its line search.
 using ContactSearch = std::function<void(const Eigen::MatrixXd& X, std::vector<PlanePenalty>& out)>;
 
+/// Whether moving from X to Y carries a vertex unseen into a surface: a search at Y finds it
+/// behind a surface by more than `depth` (mm) beyond what its planes in `held` account for,
+/// while at X it was in front of that surface's plane. Only crossings count: a vertex already
+/// behind a surface at X (which the search may not have reported there) does not.
+/// False without a search or for depth <= 0.
+bool crosses_unseen(const ContactSearch& search, const std::vector<PlanePenalty>& held, const Eigen::MatrixXd& X,
+                    const Eigen::MatrixXd& Y, double depth);
+
 /// Total energy minimised by static_solve:
 /// \f[ W(x) = \sum_t V_t \psi(F_t(x)) + \sum_s \frac{k_s}{2} \|x_{i_s} - p_s\|^2 \f]
 double spring_energy(const Eigen::MatrixXd& X, const std::vector<Spring>& springs);
 
 /// Newton's method on W(x): per iteration the Hessian with each tet's block projected to PSD
-/// plus k I per spring, a CHOLMOD supernodal factorization (analysis once per call), the
-/// Newton step d = -H^-1 g, and a backtracking line search that halves the step while a tet
+/// plus k I per spring, the Newton step d = -H^-1 g (by CG preconditioned with an earlier
+/// factorization, or a new CHOLMOD supernodal factorization; analysis once per solver), and a backtracking line search that halves the step while a tet
 /// has J <= 0 or \f$ W(x + a d) > W(x) + c\,a\,g^T d \f$. Stops on the relative gradient norm
 /// or max_iterations.
 /// @param[in]     model    rest data and pattern of the tet mesh

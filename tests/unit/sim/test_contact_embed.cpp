@@ -2,6 +2,8 @@
 // tets, and contact as one-sided plane penalties in the static solve.
 #include <gtest/gtest.h>
 
+#include <cstdio>
+
 #include <Eigen/Dense>
 #include <cmath>
 #include <random>
@@ -159,10 +161,9 @@ TEST(Contact, PlanePenaltiesHoldABoxAboveTheFloor) {
   EXPECT_LT(free_fall.col(2).minCoeff(), -0.4);  // without the floor the box moves down freely
 }
 
-// The planes are frozen from the first iteration (freeze gradient huge), before any vertex
-// touches the floor: Newton converges to the free fall, the check after it finds the bottom
-// behind the floor with no plane, and the planes are found again: the result is the floor's.
-TEST(Contact, FrozenPlanesAreFoundAgainWhenAContactWasMissed) {
+// The box of PlanePenaltiesHoldABoxAboveTheFloor with its contact planes frozen from the first
+// iteration (freeze gradient huge), before any vertex touches the floor.
+StaticSolveSummary frozen_floor_solve(double new_contact_depth, Eigen::MatrixXd& X) {
   const test::Box b = test::make_box(3, 3, 2, 1.0);
   const ElasticModel model(b.V, b.T, Eigen::VectorXd::Constant(b.T.rows(), 12000),
                            Eigen::VectorXd::Constant(b.T.rows(), 0.45));
@@ -172,22 +173,70 @@ TEST(Contact, FrozenPlanesAreFoundAgainWhenAContactWasMissed) {
       const int v = b.vertex(i, j, 2);
       springs.push_back({v, b.V.row(v).transpose() - Eigen::Vector3d(0, 0, 0.5), 10.0});
     }
-  ContactSearch floor = [&](const Eigen::MatrixXd& X, std::vector<PlanePenalty>& out) {
-    for (int v = 0; v < X.rows(); ++v)
-      if (X(v, 2) < 0) out.push_back({v, Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitZ(), 100.0});
+  ContactSearch floor = [&](const Eigen::MatrixXd& Y, std::vector<PlanePenalty>& out) {
+    for (int v = 0; v < Y.rows(); ++v)
+      if (Y(v, 2) < 0) out.push_back({v, Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitZ(), 100.0});
   };
   StaticSolveOptions o;
   o.gradient_tolerance = 1e-10;
   o.contact_freeze_gradient = 1e30;
-  Eigen::MatrixXd X = b.V;
-  const StaticSolveSummary s = static_solve(model, springs, o, X, floor);
-  ASSERT_EQ(s.status, SolveStatus::Converged) << s.message;
-  EXPECT_GE(s.contact_rounds, 1);
-  EXPECT_GT(s.contacts, 0);
-  // The same box and floor as PlanePenaltiesHoldABoxAboveTheFloor, the same answer: 1.65e-3 mm.
+  o.new_contact_depth = new_contact_depth;
+  X = b.V;
+  return static_solve(model, springs, o, X, floor);
+}
+
+// The floor's answer, as PlanePenaltiesHoldABoxAboveTheFloor measured it: 16 vertices in
+// contact, 1.65e-3 mm deep.
+void expect_held_by_the_floor(const StaticSolveSummary& s, const Eigen::MatrixXd& X) {
   EXPECT_EQ(s.contacts, 16);
   EXPECT_GT(-X.col(2).minCoeff(), 0);
   EXPECT_LT(-X.col(2).minCoeff(), 2.5e-3);
+}
+
+// Without the line search's guard Newton converges to the free fall; the check after it finds
+// the bottom behind the floor with no plane, and the planes are found again: the result is the
+// floor's (1.65e-3 mm deep, as PlanePenaltiesHoldABoxAboveTheFloor measured).
+TEST(Contact, FrozenPlanesAreFoundAgainWhenAContactWasMissed) {
+  Eigen::MatrixXd X;
+  const StaticSolveSummary s = frozen_floor_solve(0, X);
+  ASSERT_EQ(s.status, SolveStatus::Converged) << s.message;
+  EXPECT_GE(s.contact_rounds, 1);
+  EXPECT_EQ(s.contact_halvings, 0);
+  expect_held_by_the_floor(s, X);
+}
+
+// With the guard (StaticSolveOptions::new_contact_depth) the step that would carry the bottom
+// through the floor, where no frozen plane holds it, is halved, and the planes are found again
+// at the next iteration: the box never passes the floor and ends where the floor holds it.
+// Measured: 4 halvings for contact in 16 iterations, no round at convergence, 1.65e-3 mm deep.
+TEST(Contact, AStepThatPassesUnseenIntoASurfaceIsHalved) {
+  Eigen::MatrixXd X;
+  const StaticSolveSummary s = frozen_floor_solve(0.05, X);
+  std::printf("%s, %d iterations, %d halvings for contact, %d contact rounds, %.2e mm deep\n", to_string(s.status),
+              s.iterations, s.contact_halvings, s.contact_rounds, -X.col(2).minCoeff());
+  ASSERT_EQ(s.status, SolveStatus::Converged) << s.message;
+  EXPECT_GE(s.contact_halvings, 1);
+  EXPECT_EQ(s.contact_rounds, 0);
+  expect_held_by_the_floor(s, X);
+}
+
+// crosses_unseen on one vertex and a floor at z = 0: a move from 0.1 mm above to 0.1 mm below
+// crosses; not below 0.05 mm deep (the depth allowed), not when the vertex was already behind
+// the floor, not when a held plane pushes it back, never without a search.
+TEST(Contact, CrossingIntoASurfaceIsSeenOnlyWhereNoPlaneHoldsIt) {
+  const ContactSearch floor = [](const Eigen::MatrixXd& Y, std::vector<PlanePenalty>& out) {
+    for (int v = 0; v < Y.rows(); ++v)
+      if (Y(v, 2) < 0) out.push_back({v, Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitZ(), 10.0});
+  };
+  auto at = [](double z) { return Eigen::RowVector3d(1, 2, z).eval(); };
+  const Eigen::MatrixXd above = at(0.1), below = at(-0.1), shallow = at(-0.04), deeper = at(-0.3);
+  const std::vector<PlanePenalty> none, held = {{0, Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitZ(), 10.0}};
+  EXPECT_TRUE(crosses_unseen(floor, none, above, below, 0.05));
+  EXPECT_FALSE(crosses_unseen(floor, none, above, shallow, 0.05));
+  EXPECT_FALSE(crosses_unseen(floor, none, below, deeper, 0.05));
+  EXPECT_FALSE(crosses_unseen(floor, held, above, below, 0.05));
+  EXPECT_FALSE(crosses_unseen(floor, none, above, below, 0));
+  EXPECT_FALSE(crosses_unseen({}, none, above, below, 0.05));
 }
 
 // Two square patches 20 mm apart at rest (beyond the exclusion radius), the second moved to

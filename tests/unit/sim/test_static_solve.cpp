@@ -204,6 +204,42 @@ TEST(SimStaticSolve, TwistHalvesInvertingStepAndConverges) {
   EXPECT_GT(bar.model.min_jacobian(X), 0);
 }
 
+// A twist in five steps with one solver kept across them, as hsim's frames: CG on the last
+// factorization (StaticSolveOptions::reuse_factorization) gives the solution that a new
+// factorization every Newton step gives, with fewer factorizations. Measured: 2 factorizations
+// and 476 CG iterations for 51 Newton steps, against 48 factorizations for 48 steps; positions
+// 2.8e-7 mm apart (both solves stop at a relative gradient of 1e-10).
+TEST(SimStaticSolve, ReusedFactorizationGivesTheSameTwistWithFewerFactorizations) {
+  const Eigen::Vector3d axis(2.5, 2.5, 0);
+  Eigen::MatrixXd X[2];
+  int factorizations[2] = {0, 0}, iterations[2] = {0, 0}, cg = 0;
+  for (int reuse = 0; reuse < 2; ++reuse) {
+    StaticSolveOptions o = tight();
+    o.reuse_factorization = reuse == 1;
+    CholmodSolver chol;
+    X[reuse] = Bar().box.V;
+    for (int step = 1; step <= 5; ++step) {
+      Bar bar;
+      bar.hold_ends([&](Eigen::Vector3d p, bool pulled) {
+        if (pulled) p = Eigen::AngleAxisd(0.25 * step, Eigen::Vector3d::UnitZ()) * (p - axis) + axis;
+        return p;
+      });
+      const StaticSolveSummary s = static_solve(bar.model, bar.springs, o, X[reuse], {}, &chol);
+      print(reuse ? "twist step, reused factorization" : "twist step, factorized every step", s);
+      ASSERT_EQ(s.status, SolveStatus::Converged) << s.message;
+      factorizations[reuse] += s.factorizations;
+      iterations[reuse] += s.iterations;
+      if (reuse) cg += s.cg_iterations;
+    }
+  }
+  const double apart = (X[0] - X[1]).rowwise().norm().maxCoeff();
+  std::printf("factorizations %d (reused) and %d (every step) for %d and %d Newton steps, %d CG iterations; "
+              "positions %.2e mm apart\n", factorizations[1], factorizations[0], iterations[1], iterations[0], cg, apart);
+  EXPECT_EQ(factorizations[0], iterations[0]);
+  EXPECT_LE(factorizations[1], 3);
+  EXPECT_LT(apart, 4.5e-7);
+}
+
 // Beyond about 40% compression StVK softens (its 1D stress peaks at stretch 1/sqrt 3) and with
 // nu = 0.3 the volume term is too weak to stop the collapse: the minimiser lies past J = 0.
 // (nu = 0.495 measured the same at 50% and 70%.) Whatever the status, the line search must
