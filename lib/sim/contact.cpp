@@ -19,6 +19,9 @@ namespace {
 // agreeing (cos of 120 degrees apart: -0.5): pads in opposition, the sides of a closed fold.
 constexpr double kFacingCos = 0.5;
 
+// A free vertex less than this inside a bone at rest lies on its surface (mm).
+constexpr double kOnSurfaceMm = 1e-3;
+
 // The per-thread penalty lists of a parallel search, joined in vertex order (deterministic).
 struct Found {
   int vertex;
@@ -87,9 +90,14 @@ struct BoneCollider::Impl {
   };
   std::vector<Bone> bones;
   std::vector<int> free;
+  std::vector<std::vector<int>> inside_at_rest;  // per free vertex: bones it is inside at rest
+
+  // Whether x (in bone b's neutral frame) is inside it, and its closest point.
+  static bool inside(const Bone& b, const Eigen::Vector3d& q) { return b.box.contains(q) && b.query->inside(q); }
 };
 
-BoneCollider::BoneCollider(const TriMesh& inner, int num_bones, std::vector<char> free) : impl_(new Impl) {
+BoneCollider::BoneCollider(const TriMesh& inner, int num_bones, std::vector<char> free, const Eigen::MatrixXd& rest)
+    : impl_(new Impl) {
   std::vector<std::vector<int>> faces(static_cast<std::size_t>(num_bones));
   for (int f = 0; f < inner.F.rows(); ++f) {
     const int b = inner.face_labels.size() ? inner.face_labels[f] : -1;
@@ -112,6 +120,27 @@ BoneCollider::BoneCollider(const TriMesh& inner, int num_bones, std::vector<char
   }
   for (std::size_t v = 0; v < free.size(); ++v)
     if (free[v]) impl_->free.push_back(static_cast<int>(v));
+  // A free vertex inside a bone at rest has not entered it: it lies where that bone's part of
+  // the bones' union is an open surface (bones that touch), whose inside test is meaningless,
+  // or where coarse meshes overlap. Measured on a 1.2 mm subject meshed at 4 mm: tissue 1.24 mm
+  // "inside" at rest, and the penalties held the rest frame at |g| 1664 N.
+  impl_->inside_at_rest.resize(impl_->free.size());
+  if (rest.rows() == 0) return;
+  if (rest.rows() != static_cast<Eigen::Index>(free.size()) || rest.cols() != 3)
+    throw Error("bone contact: " + std::to_string(rest.rows()) + " rest positions for " + std::to_string(free.size()) +
+                " vertices");
+  // Vertices on a bone's surface (the sliding ones of a joint) are inside by rounding: kept.
+  tbb::parallel_for(std::size_t(0), impl_->free.size(), [&](std::size_t i) {
+    const Eigen::Vector3d x = rest.row(impl_->free[i]).transpose();
+    for (const Impl::Bone& b : impl_->bones)
+      if (Impl::inside(b, x) && b.query->closest(x).distance > kOnSurfaceMm) impl_->inside_at_rest[i].push_back(b.index);
+  });
+}
+
+int BoneCollider::inside_at_rest() const {
+  int n = 0;
+  for (const auto& l : impl_->inside_at_rest) n += !l.empty();
+  return n;
 }
 
 BoneCollider::~BoneCollider() = default;
@@ -124,10 +153,12 @@ ContactReport BoneCollider::detect(const Eigen::MatrixXd& X, const std::vector<r
     const int v = impl_->free[i];
     const Eigen::Vector3d x = X.row(v).transpose();
     Found deepest{v, {}, 0};
+    const std::vector<int>& ignored = impl_->inside_at_rest[i];
     for (const Impl::Bone& b : impl_->bones) {
+      if (std::find(ignored.begin(), ignored.end(), b.index) != ignored.end()) continue;
       const rig::Rigid& M = bones.at(static_cast<std::size_t>(b.index));
       const Eigen::Vector3d q = M.inverse() * x;  // in the bone's neutral frame
-      if (!b.box.contains(q) || !b.query->inside(q)) continue;
+      if (!Impl::inside(b, q)) continue;
       const mesh::ClosestPoint c = b.query->closest(q);
       if (c.distance <= deepest.depth) continue;
       const Eigen::Vector3d n = M.linear() * (c.point - q) / std::max(c.distance, 1e-300);

@@ -157,19 +157,12 @@ struct Simulator::Impl {
   // relative motions with the harmonic weights (linear blend skinning of the last solution),
   // so that every constrained vertex starts on its target and the tissue between follows.
   // As much of it as inverts no tet.
-  // Then, while the prediction carries a vertex unseen into a surface (skinning folds the two
-  // sides of a closing crease through each other), only half as much of it.
-  void predict(const std::vector<rig::Rigid>& B_from, const std::vector<rig::Rigid>& B_to,
-               const ContactSearch& contacts, Eigen::MatrixXd& X) const {
+  void predict(const std::vector<rig::Rigid>& B_from, const std::vector<rig::Rigid>& B_to, Eigen::MatrixXd& X) const {
     std::vector<Eigen::Isometry3d> M(B_to.size());
     for (std::size_t b = 0; b < B_to.size(); ++b) M[b] = B_to[b] * B_from[b].inverse();
     Eigen::MatrixXd P = skin::lbs(X, weights, M);
     if (fade_near_inversions(X, P - X, P)) {
-      const Eigen::MatrixXd D = P - X;
-      double a = 1;
-      for (; a > 1e-3 && crosses_unseen(contacts, {}, X, P, o.solve.new_contact_depth); a *= 0.5) P = X + 0.5 * a * D;
-      if (a < 1) log::verbose("predictor: " + fixed(a, 4) + " of the blend (more carries skin through skin)");
-      if (a > 1e-3) X.swap(P);
+      X.swap(P);
       return;
     }
     // Still tangled: the largest part of the blend that inverts no tet; Newton does the rest.
@@ -198,7 +191,10 @@ Simulator::Simulator(const SimInputs& in, const SimOptions& o) : impl_(new Impl{
     if (!c.nail) on_bone[static_cast<std::size_t>(c.vertex)] = 1;
   }
   if (o.bone_collision)
-    impl_->bones = std::make_unique<BoneCollider>(in.inner, static_cast<int>(in.skeleton.bones.size()), free);
+    impl_->bones = std::make_unique<BoneCollider>(in.inner, static_cast<int>(in.skeleton.bones.size()), free, in.mesh.V);
+    if (const int n = impl_->bones->inside_at_rest())
+      log::info(std::to_string(n) + " free tissue vertices lie inside a bone at rest (where bones touch or coarse "
+                "meshes overlap): never in contact with that bone");
   impl_->held.assign(nv, 0);
   for (const BoneConstraint& c : in.constraints) impl_->held[static_cast<std::size_t>(c.vertex)] = 1;
   impl_->neighbours.resize(nv);
@@ -256,7 +252,7 @@ FrameResult Simulator::solve(const rig::Angles& from, const rig::Angles& to, Eig
   for (int s = 1; s <= r.continuation_steps; ++s) {
     const std::vector<rig::Rigid> B_from = B;
     B = bones(blend(from, to, static_cast<double>(s) / r.continuation_steps));
-    if (m.o.predict) m.predict(B_from, B, contacts, X);
+    if (m.o.predict) m.predict(B_from, B, X);
     const std::vector<Spring> springs = bone_springs(m.in.constraints, B, m.o.spring);
     r.solve = static_solve(*m.model, springs, m.o.solve, X, contacts, m.chol.get());
     r.newton_iterations += r.solve.iterations;

@@ -38,8 +38,15 @@ class BoneCollider {
   /// @param[in] inner      htet's bone surfaces, face_labels = bone index (skeleton order)
   /// @param[in] num_bones  skeleton size
   /// @param[in] free       #V flags: vertices to test (the others follow their bones)
-  /// Throws hand::Error for a label outside [0, num_bones).
-  BoneCollider(const TriMesh& inner, int num_bones, std::vector<char> free);
+  /// @param[in] rest       #V by 3 rest positions, or none: a free vertex inside a bone at rest
+  ///                       (by more than 0.001 mm: those on its surface, as a joint's sliding
+  ///                       vertices, count) is never in contact with that bone (it has not entered it: the
+  ///                       bone's part of the bones' union is open where bones touch, and
+  ///                       coarse meshes overlap)
+  /// Throws hand::Error for a label outside [0, num_bones) or rest positions of another size.
+  BoneCollider(const TriMesh& inner, int num_bones, std::vector<char> free, const Eigen::MatrixXd& rest = {});
+  /// Free vertices inside some bone at rest (ignored for that bone).
+  int inside_at_rest() const;
   ~BoneCollider();
   BoneCollider(BoneCollider&&) noexcept;
   /// Appends a penalty per vertex of X inside a bone placed by `bones` (world transforms).

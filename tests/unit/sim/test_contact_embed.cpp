@@ -9,6 +9,7 @@
 #include <random>
 
 #include "box_fixture.h"
+#include "hand/core/error.h"
 #include "hand/sim/contact.h"
 #include "hand/sim/elastic.h"
 #include "hand/sim/embed.h"
@@ -237,6 +238,30 @@ TEST(Contact, CrossingIntoASurfaceIsSeenOnlyWhereNoPlaneHoldsIt) {
   EXPECT_FALSE(crosses_unseen(floor, held, above, below, 0.05));
   EXPECT_FALSE(crosses_unseen(floor, none, above, below, 0));
   EXPECT_FALSE(crosses_unseen({}, none, above, below, 0.05));
+}
+
+// A 2 mm cube of bone and three free vertices: one inside the cube at rest (as where bones
+// touch and their union leaves each bone's part open), one 0.2 mm outside, one on its face.
+// With the bone moved by 0.3 mm the second is 0.1 mm inside and the third 0.3 mm: both in
+// contact; the first never is. Without rest positions all three are.
+TEST(Contact, TissueInsideABoneAtRestIsNeverInContactWithIt) {
+  const test::Box cube = test::make_box(2, 2, 2, 1.0);
+  TriMesh bone{cube.V, boundary_faces(cube.T), {}};
+  bone.face_labels = Eigen::VectorXi::Zero(bone.F.rows());
+  Eigen::MatrixXd rest(3, 3);
+  rest << 1, 1, 1, 2.2, 1, 1, 2, 1, 1;
+  const std::vector<rig::Rigid> moved = {rig::Rigid(Eigen::Translation3d(0.3, 0, 0))};
+  const BoneCollider collider(bone, 1, {1, 1, 1}, rest);
+  EXPECT_EQ(collider.inside_at_rest(), 1);
+  std::vector<PlanePenalty> found;
+  const ContactReport r = collider.detect(rest, moved, 10.0, found);
+  ASSERT_EQ(r.contacts, 2);
+  EXPECT_EQ(found[0].vertex, 1);
+  EXPECT_EQ(found[1].vertex, 2);
+  EXPECT_NEAR(r.max_depth_mm, 0.3, 1e-9);
+  found.clear();
+  EXPECT_EQ(BoneCollider(bone, 1, {1, 1, 1}).detect(rest, moved, 10.0, found).contacts, 3);
+  EXPECT_THROW(BoneCollider(bone, 1, {1, 1, 1}, Eigen::MatrixXd::Zero(2, 3)), Error);
 }
 
 // Two square patches 20 mm apart at rest (beyond the exclusion radius), the second moved to
