@@ -178,11 +178,11 @@ struct SkinCollider::Impl {
   std::vector<int> vertex;           // skin vertex -> tet vertex
   Eigen::MatrixXi F;                 // skin faces, in skin vertex indices
   std::vector<std::vector<int>> faces_of;  // skin vertex -> incident faces
-  double exclusion2 = 64, search = 3;
+  double exclusion2 = 64, search = 3, max_depth = 1;
 };
 
 SkinCollider::SkinCollider(const Eigen::MatrixXd& V_rest, const Eigen::MatrixXi& skin, double exclusion_mm,
-                           double search_mm)
+                           double search_mm, double max_depth_mm)
     : impl_(new Impl) {
   std::vector<int> local(static_cast<std::size_t>(V_rest.rows()), -1);
   impl_->F.resize(skin.rows(), 3);
@@ -202,6 +202,7 @@ SkinCollider::SkinCollider(const Eigen::MatrixXd& V_rest, const Eigen::MatrixXi&
     for (int k = 0; k < 3; ++k) impl_->faces_of[static_cast<std::size_t>(impl_->F(f, k))].push_back(f);
   impl_->exclusion2 = exclusion_mm * exclusion_mm;
   impl_->search = search_mm;
+  impl_->max_depth = max_depth_mm;
 }
 
 SkinCollider::~SkinCollider() = default;
@@ -224,6 +225,7 @@ ContactReport SkinCollider::detect(const Eigen::MatrixXd& X, double stiffness, s
     return Eigen::Vector3d(nsum.normalized());
   };
   tbb::enumerable_thread_specific<std::vector<Found>> local;
+  tbb::enumerable_thread_specific<Found> passed(Found{0, {}, 0});  // vertex: a count here
   tbb::parallel_for(std::size_t(0), n, [&](std::size_t i) {
     const Eigen::Vector3d x = x_of(static_cast<int>(i));
     Eigen::Vector3d nx = Eigen::Vector3d::Zero();  // the vertex's normal, once a face is behind it
@@ -234,6 +236,7 @@ ContactReport SkinCollider::detect(const Eigen::MatrixXd& X, double stiffness, s
     sp.cores = 1;
     index.radiusSearch(q, idx, d2, static_cast<float>(m.search * m.search), sp);
     Found deepest{m.vertex[i], {}, 0};
+    double folded = 0;
     for (int u : idx[0]) {
       if ((m.rest.row(u) - m.rest.row(static_cast<Eigen::Index>(i))).squaredNorm() < m.exclusion2) continue;
       for (int f : m.faces_of[static_cast<std::size_t>(u)]) {
@@ -252,14 +255,28 @@ ContactReport SkinCollider::detect(const Eigen::MatrixXd& X, double stiffness, s
         // the face's lies in one buckled sheet (the wrinkles of a flexion crease), not in contact.
         if (nx.isZero()) nx = vertex_normal(static_cast<int>(i));
         if (nx.dot(nn) > -kFacingCos) continue;
+        if (d > m.max_depth) {  // folded through, not pressed: reported, not pushed
+          folded = std::max(folded, d);
+          continue;
+        }
         deepest = {m.vertex[i], {m.vertex[i], p, nn, stiffness}, d};
       }
     }
     if (deepest.depth > 0) local.local().push_back(deepest);
+    if (folded > 0) {
+      Found& p = passed.local();
+      p.depth = std::max(p.depth, folded);
+      ++p.vertex;
+    }
   });
   std::vector<Found> found;
   for (auto& l : local) found.insert(found.end(), l.begin(), l.end());
-  return join(found, out);
+  ContactReport r = join(found, out);
+  for (const Found& p : passed) {
+    r.passed += p.vertex;
+    r.max_passed_mm = std::max(r.max_passed_mm, p.depth);
+  }
+  return r;
 }
 
 }  // namespace hand::sim

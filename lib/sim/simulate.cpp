@@ -273,7 +273,8 @@ FrameResult Simulator::solve(const rig::Angles& from, const rig::Angles& to, Eig
   if (m.skin) {
     const ContactReport c = m.skin->detect(X, m.o.contact_stiffness, found);
     r.self_contacts = c.contacts;
-    r.max_self_penetration_mm = c.max_depth_mm;
+    r.max_self_penetration_mm = std::max(c.max_depth_mm, c.max_passed_mm);
+    r.folded_through = c.passed;
   }
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return r;

@@ -28,6 +28,8 @@ double penetration(const PlanePenalty& c, const Eigen::Vector3d& x);
 struct ContactReport {
   int contacts = 0;           ///< vertices behind a surface
   double max_depth_mm = 0;    ///< the deepest of them
+  int passed = 0;             ///< skin vertices deeper behind skin than contact goes (no penalty)
+  double max_passed_mm = 0;   ///< the deepest of those
 };
 
 /// Tissue against the bones: the free (unconstrained) tet vertices that are inside a posed bone
@@ -65,12 +67,19 @@ class BoneCollider {
 /// the vertex's normal must be more than 120 degrees from the triangle's (finger pads meeting,
 /// the two sides of a closed fold); a vertex behind a triangle whose normal agrees with its own
 /// lies in one sheet buckled onto itself (the skin of a flexion crease), which is not contact.
+/// A vertex found more than `max_depth_mm` behind a facing triangle has not been pressed there
+/// (the line search stops a step that carries a vertex more than 0.05 mm unseen into a
+/// surface, and 1 mm of a 10 N/mm penalty is a force of 10 N on one vertex): it lies in a sheet
+/// that folded through another while the two did not face each other, and as the fold turns
+/// they come to face. Pushing it out at once threw Newton off a half fist it had all but solved
+/// (|g| from 1e-3 N to 18 N, a tet from J 0.15 to 0.01). It gets no penalty and is reported
+/// (ContactReport::passed).
 class SkinCollider {
  public:
   /// @param[in] V_rest  #V by 3 rest positions of the tet mesh
   /// @param[in] skin    #F by 3 skin triangles (indices into V), oriented outward
   SkinCollider(const Eigen::MatrixXd& V_rest, const Eigen::MatrixXi& skin, double exclusion_mm = 8.0,
-               double search_mm = 3.0);
+               double search_mm = 3.0, double max_depth_mm = 1.0);
   ~SkinCollider();
   SkinCollider(SkinCollider&&) noexcept;
   ContactReport detect(const Eigen::MatrixXd& X, double stiffness, std::vector<PlanePenalty>& out) const;

@@ -70,7 +70,8 @@ struct FrameResult {
   int inverted = 0;                 ///< tets with J <= 0 (the line search keeps this 0)
   double max_penetration_mm = 0;    ///< deepest tissue vertex inside a bone, after the solve
   int self_contacts = 0;            ///< skin vertices pressed against skin at the solution
-  double max_self_penetration_mm = 0;
+  double max_self_penetration_mm = 0;  ///< contacts and folds (below) alike
+  int folded_through = 0;           ///< skin vertices more than 1 mm behind skin: folded through, not pressed
   double seconds = 0;
   double factorize_seconds = 0, assemble_seconds = 0, contact_seconds = 0;  ///< over all steps
   int factorizations = 0;           ///< Newton steps not solved by CG on an earlier factorization

@@ -267,7 +267,7 @@ TEST(Contact, TissueInsideABoneAtRestIsNeverInContactWithIt) {
 // Two square patches 20 mm apart at rest (beyond the exclusion radius), the second moved to
 // lie 0.3 mm behind the first's plane. Facing it (pads in opposition), its vertices are in
 // contact; with its normal agreeing with the first's (one sheet buckled onto itself, as the
-// skin of a flexion crease wrinkles), none is.
+// skin of a flexion crease wrinkles), none is. 1.5 mm behind, none is either: folded through.
 TEST(Contact, SkinContactNeedsTheSurfacesToFaceEachOther) {
   const int n = 5;  // vertices per side, 1 mm apart
   Eigen::MatrixXd V(2 * n * n, 3);
@@ -283,21 +283,28 @@ TEST(Contact, SkinContactNeedsTheSurfacesToFaceEachOther) {
         F.row(f++) << a, d, c;
       }
   }
-  auto moved = [&](bool facing) {
+  auto moved = [&](bool facing, double depth, ContactReport* report = nullptr) {
     Eigen::MatrixXi G = F;
     if (facing)
       for (int r = F.rows() / 2; r < F.rows(); ++r) std::swap(G(r, 1), G(r, 2));  // normal -z
     Eigen::MatrixXd X = V;
-    for (int v = n * n; v < 2 * n * n; ++v) X.row(v) << V(v, 0) - 20.0 + 0.25, V(v, 1) + 0.25, -0.3;
+    for (int v = n * n; v < 2 * n * n; ++v) X.row(v) << V(v, 0) - 20.0 + 0.25, V(v, 1) + 0.25, -depth;
     const SkinCollider skin(V, G, 8.0, 3.0);
     std::vector<PlanePenalty> out;
-    skin.detect(X, 10.0, out);
+    const ContactReport r = skin.detect(X, 10.0, out);
+    if (report) *report = r;
     int second = 0;
     for (const PlanePenalty& c : out) second += c.vertex >= n * n;
     return second;
   };
-  EXPECT_GT(moved(true), 0);
-  EXPECT_EQ(moved(false), 0);
+  EXPECT_GT(moved(true, 0.3), 0);
+  EXPECT_EQ(moved(false, 0.3), 0);
+  // 1.5 mm behind, facing: deeper than contact goes (1 mm), folded through: reported, not pushed.
+  ContactReport r;
+  EXPECT_EQ(moved(true, 1.5, &r), 0);
+  EXPECT_EQ(r.contacts, 0);
+  EXPECT_GE(r.passed, n * n);  // the second patch, and the first behind it in turn
+  EXPECT_GE(r.max_passed_mm, 1.5 - 1e-9);
 }
 
 }  // namespace
