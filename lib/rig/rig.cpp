@@ -190,6 +190,28 @@ std::vector<Rigid> forward_kinematics(const Skeleton& skeleton, const Rig& rig,
   return world;
 }
 
+std::vector<Rigid> neutral_kinematics(const Skeleton& skeleton, const Rig& rig, const Angles& angles) {
+  std::vector<Rigid> world = forward_kinematics(skeleton, rig, angles);
+  const std::vector<Rigid> zero = forward_kinematics(skeleton, rig, {});
+  for (std::size_t b = 0; b < world.size(); ++b) world[b] = world[b] * zero[b].inverse();
+  return world;
+}
+
+double zero_pose_offset(const std::vector<Rigid>& zero, const std::vector<Eigen::MatrixXd>& points, int& bone) {
+  double worst = 0;
+  bone = -1;
+  for (std::size_t b = 0; b < zero.size() && b < points.size(); ++b)
+    for (Eigen::Index i = 0; i < points[b].rows(); ++i) {
+      const Eigen::Vector3d p = points[b].row(i).transpose();
+      const double d = (zero[b] * p - p).norm();
+      if (d > worst) {
+        worst = d;
+        bone = static_cast<int>(b);
+      }
+    }
+  return worst;
+}
+
 Eigen::Matrix3d axis_rotation(const Eigen::Vector3d& axis, double degrees) {
   return Eigen::AngleAxisd(degrees * kDegToRad, axis).toRotationMatrix();
 }

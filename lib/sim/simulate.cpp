@@ -32,6 +32,27 @@ Eigen::MatrixXi faces_of_bones(const TriMesh& inner, const std::set<int>& bones)
   return F;
 }
 
+// How far the rig at all angles 0 moves the neutral bones (its fit error there): said when
+// over 0.1 mm, since the frames are driven relative to that pose (rig::neutral_kinematics).
+void report_zero_pose(const SimInputs& in) {
+  std::vector<Eigen::MatrixXd> points(in.skeleton.bones.size());
+  std::vector<std::vector<int>> corners(in.skeleton.bones.size());
+  for (Eigen::Index f = 0; f < in.inner.F.rows(); ++f) {
+    const int b = in.inner.face_labels.size() ? in.inner.face_labels[f] : -1;
+    if (b >= 0 && b < static_cast<int>(corners.size())) corners[static_cast<std::size_t>(b)].push_back(in.inner.F(f, 0));
+  }
+  for (std::size_t b = 0; b < corners.size(); ++b) {
+    points[b].resize(static_cast<Eigen::Index>(corners[b].size()), 3);
+    for (std::size_t i = 0; i < corners[b].size(); ++i) points[b].row(static_cast<Eigen::Index>(i)) = in.inner.V.row(corners[b][i]);
+  }
+  int bone = -1;
+  const double d = rig::zero_pose_offset(rig::forward_kinematics(in.skeleton, in.rig, {}), points, bone);
+  if (d > 0.1)
+    log::info(in.rig_path + ": at all angles 0 the rig moves bone '" + in.skeleton.bones[static_cast<std::size_t>(bone)].name +
+              "' up to " + fixed(d, 2) + " mm from the neutral pose (its fit error there); the frames are driven "
+              "relative to that pose, so frame 0 is the rest shape");
+}
+
 // A rig of another subject puts its joint centres away from these bones.
 void check_rig_matches_bones(const SimInputs& in) {
   try {
@@ -50,6 +71,7 @@ void check_rig_matches_bones(const SimInputs& in) {
                                    "' and '" + j.child + "' of " + in.tet_dir +
                                    " (the rig and the tets are of different subjects or neutral poses)");
   }
+  report_zero_pose(in);
 }
 
 double max_abs_change(const rig::Angles& a, const rig::Angles& b) {
@@ -220,7 +242,7 @@ const ElasticModel& Simulator::model() const { return *impl_->model; }
 const Eigen::MatrixXd& Simulator::rest() const { return impl_->in.mesh.V; }
 
 std::vector<rig::Rigid> Simulator::bones(const rig::Angles& angles) const {
-  return rig::forward_kinematics(impl_->in.skeleton, impl_->in.rig, angles);
+  return rig::neutral_kinematics(impl_->in.skeleton, impl_->in.rig, angles);
 }
 
 void Simulator::tet_fields(const Eigen::MatrixXd& X, Eigen::VectorXd& J, Eigen::VectorXd& psi) const {

@@ -46,7 +46,7 @@ SkinningReport skin_animation(const sim::SimInputs& in, const rig::Animation& an
   SkinningReport r;
   const SkinWeights W = surface_weights(in, surface, influences, r);
   const sim::BoneCollider bones(in.inner, static_cast<int>(in.skeleton.bones.size()),
-                                std::vector<char>(static_cast<std::size_t>(surface.V.rows()), 1));
+                                std::vector<char>(static_cast<std::size_t>(surface.V.rows()), 1), surface.V);
   const double neutral = mesh::mesh_stats(surface.V, surface.F).volume;
   const std::vector<std::string> names = sim::frame_names(anim);
   io::StagedFolder staged(out, replace ? io::StagedFolder::Mode::Replace : io::StagedFolder::Mode::Merge);
@@ -56,7 +56,7 @@ SkinningReport skin_animation(const sim::SimInputs& in, const rig::Animation& an
   Progress progress("hskin frames", anim.frames.size());
   for (std::size_t f = 0; f < anim.frames.size(); ++f) {
     Timer t;
-    const std::vector<rig::Rigid> B = rig::forward_kinematics(in.skeleton, in.rig, anim.frames[f]);
+    const std::vector<rig::Rigid> B = rig::neutral_kinematics(in.skeleton, in.rig, anim.frames[f]);
     const Eigen::MatrixXd P = lbs(surface.V, W, B);
     io::write_mesh(staged.file(names[f] + ".obj"), P, surface.F);
     const double volume = mesh::mesh_stats(P, surface.F).volume, change = 100 * (volume / neutral - 1);

@@ -76,7 +76,7 @@ std::vector<LegendEntry> rig_legend() {
 
 std::vector<MeshItem> posed_bones(const std::vector<MeshItem>& neutral, const rig::Skeleton& skeleton,
                                   const rig::Rig& rig, const rig::Angles& angles) {
-  const std::vector<rig::Rigid> pose = rig::forward_kinematics(skeleton, rig, angles);
+  const std::vector<rig::Rigid> pose = rig::neutral_kinematics(skeleton, rig, angles);
   std::vector<MeshItem> out = neutral;
   for (auto& m : out) {
     const int b = skeleton.bone_index(m.name);

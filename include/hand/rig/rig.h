@@ -95,6 +95,18 @@ std::vector<Rigid> forward_kinematics(const Skeleton& skeleton, const Rig& rig,
                                       const Angles& angles, const Rigid& root = Rigid::Identity(),
                                       bool with_residuals = true);
 
+/// forward_kinematics relative to the rig's own zero pose: bone b gets FK(q)_b FK(0)_b^-1, the
+/// identity at all angles 0 also where a fitted rig's residuals (or 0-DOF offsets) are not zero
+/// there. What moves the neutral pose's bones, tets and skin (hsim, hskin, hview): they were
+/// built where the bones lie at the neutral scan, which a rig fitted over many poses misses by
+/// its fit error (measured: up to 5.2 mm and 16 degrees at a distal phalanx of a 1.2 mm subject,
+/// whose rest frame the springs then pulled with 2200 N). Throws like forward_kinematics.
+std::vector<Rigid> neutral_kinematics(const Skeleton& skeleton, const Rig& rig, const Angles& angles);
+
+/// The largest distance (mm) any of `points` (neutral world) of bone b is moved by the rig at
+/// all angles 0, over the bones; `bone` gets the index of that bone (-1 when none moves).
+double zero_pose_offset(const std::vector<Rigid>& zero, const std::vector<Eigen::MatrixXd>& points, int& bone);
+
 /// Rotation about a unit axis by an angle in degrees.
 Eigen::Matrix3d axis_rotation(const Eigen::Vector3d& axis, double degrees);
 /// Rz(z) Ry(y) Rx(x), degrees.

@@ -383,6 +383,34 @@ TEST(ForwardKinematics, ChainComposesJointMotions) {
             1e-12);
 }
 
+// The chain rig has residuals and an offset that are not zero at angles 0: forward_kinematics
+// moves its bones there, neutral_kinematics does not, and elsewhere it is FK(q) FK(0)^-1.
+// zero_pose_offset finds the bone moved most at 0 and by how much.
+TEST(ForwardKinematics, NeutralKinematicsIsTheIdentityAtTheZeroPose) {
+  const rig::Skeleton s = chain_skeleton();
+  const rig::Rig r = chain_rig();
+  const std::vector<Rigid> zero = rig::forward_kinematics(s, r, {});
+  const int d = s.bone_index("d");
+  ASSERT_GT(max_abs_diff(zero[d], Rigid::Identity()), 1e-3);
+  for (const Rigid& M : rig::neutral_kinematics(s, r, {})) EXPECT_LT(max_abs_diff(M, Rigid::Identity()), 1e-12);
+  const rig::Angles angles = {{"j1_flex", 35}, {"j2_flex", 95}, {"j2_abd", -8}};
+  const std::vector<Rigid> W = rig::forward_kinematics(s, r, angles), N = rig::neutral_kinematics(s, r, angles);
+  for (std::size_t b = 0; b < W.size(); ++b) EXPECT_LT(max_abs_diff(N[b], W[b] * zero[b].inverse()), 1e-12);
+
+  std::vector<Eigen::MatrixXd> points(W.size(), Eigen::MatrixXd(1, 3));
+  double worst = 0;
+  int expected = -1;
+  for (std::size_t b = 0; b < W.size(); ++b) {
+    points[b] << 1.0 * b, 2, -1;
+    const Eigen::Vector3d p = points[b].row(0).transpose();
+    if ((zero[b] * p - p).norm() > worst) worst = (zero[b] * p - p).norm(), expected = static_cast<int>(b);
+  }
+  int bone = -2;
+  EXPECT_NEAR(rig::zero_pose_offset(zero, points, bone), worst, 1e-12);
+  EXPECT_EQ(bone, expected);
+  EXPECT_LT(rig::zero_pose_offset(rig::neutral_kinematics(s, r, {}), points, bone), 1e-12);
+}
+
 TEST(ForwardKinematics, MissingRigJointThrows) {
   const rig::Skeleton s = chain_skeleton();
   rig::Rig r = chain_rig();
