@@ -76,7 +76,7 @@ set_tests_properties(fixture.phantom_bones PROPERTIES FIXTURES_SETUP "phantom;ph
 set_tests_properties(cli.htet PROPERTIES FIXTURES_REQUIRED phantom ENVIRONMENT
   "HAND_SHARE=${PROJECT_SOURCE_DIR}/share;HAND_FIXTURE_SUBJECT=${HAND_FIXTURE_SUBJECT};HAND_FIXTURE_BONES_SUBJECT=${HAND_FIXTURE_BONES_SUBJECT}")
 # Command-line tests that read the phantom fixture subject.
-set_tests_properties(cli.hsim PROPERTIES FIXTURES_REQUIRED phantom TIMEOUT 900
+set_tests_properties(cli.hsim cli.hsim_fist PROPERTIES FIXTURES_REQUIRED phantom TIMEOUT 900
   ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share;HAND_FIXTURE_SUBJECT=${HAND_FIXTURE_SUBJECT}")
 # hview renders: under xvfb-run, skipped (exit 77) where it is not installed.
 set_tests_properties(cli.hview PROPERTIES FIXTURES_REQUIRED phantom SKIP_RETURN_CODE 77 TIMEOUT 600

@@ -1,6 +1,8 @@
 // hinfo FILE...: what is in any file mrihand reads — volumes, label maps, triangle meshes,
 // tet meshes, skeletons — as text for people or JSON (--json) for scripts.
 #include <Eigen/LU>
+#include <algorithm>
+#include <memory>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -14,6 +16,7 @@
 #include "hand/io/output.h"
 #include "hand/io/tet_io.h"
 #include "hand/io/volume_io.h"
+#include "hand/mesh/mesh_query.h"
 #include "hand/mesh/mesh_stats.h"
 #include "hand/rig/anim.h"
 #include "hand/rig/rig.h"
@@ -102,6 +105,21 @@ json mesh_info(const std::string& path, bool check_intersections) {
   }
   if (check_intersections) j["self_intersecting_pairs"] = mesh::count_self_intersections(m.V, m.F);
   return j;
+}
+
+// Distances (mm) from every vertex of `path` to the surface `reference`: mean, 95th percentile,
+// max (--distance-to: a simulated skin against a scanned or ground-truth one).
+json distance_info(const std::string& path, const mesh::MeshQuery& reference, const std::string& reference_path) {
+  const TriMesh m = io::read_mesh(path);
+  std::vector<double> d(static_cast<std::size_t>(m.V.rows()));
+  for (Eigen::Index v = 0; v < m.V.rows(); ++v) d[static_cast<std::size_t>(v)] = reference.distance(m.V.row(v).transpose());
+  if (d.empty()) throw Error(path, "no vertices to measure");
+  std::sort(d.begin(), d.end());
+  double mean = 0;
+  for (double x : d) mean += x / static_cast<double>(d.size());
+  return {{"surface", reference_path}, {"mean_mm", mean},
+          {"p95_mm", d[std::min(d.size() - 1, static_cast<std::size_t>(0.95 * static_cast<double>(d.size())))]},
+          {"max_mm", d.back()}};
 }
 
 json tet_info(const std::string& path) {
@@ -283,6 +301,10 @@ void print_text(const std::string& path, const json& j) {
     line("edge length", num(j["edge_length_mm"]["min"]) + " / " + num(j["edge_length_mm"]["mean"]) +
                             " / " + num(j["edge_length_mm"]["max"]) + " mm (min/mean/max)");
     if (j.contains("face_labels")) line("face labels", j["face_labels"].dump());
+    if (j.contains("distance_to"))
+      line("distance to surface", num(j["distance_to"]["mean_mm"]) + " / " + num(j["distance_to"]["p95_mm"]) + " / " +
+                                      num(j["distance_to"]["max_mm"]) + " mm (mean/95%/max) from its vertices to " +
+                                      j["distance_to"]["surface"].get<std::string>());
   } else if (type == "tet mesh") {
     line("vertices / tets", std::to_string(j["vertices"].get<int>()) + " / " +
                                 std::to_string(j["tets"].get<int>()));
@@ -354,8 +376,10 @@ int main(int argc, char** argv) {
                           "meshes, skeletons, rigs, transforms, animations");
   std::vector<std::string> files;
   bool as_json = false, no_intersections = false;
-  std::string skeleton_path;
+  std::string skeleton_path, reference_path;
   tool.app().add_option("files", files, "Files to describe")->required();
+  tool.app().add_option("--distance-to", reference_path,
+                        "A triangle mesh: also the distances from each mesh's vertices to its surface (mean, 95%, max)");
   tool.app().add_flag("--json", as_json, "One JSON document on stdout instead of text");
   tool.app().add_flag("--no-self-intersections", no_intersections,
                       "Skip the (slower) self-intersection test of triangle meshes");
@@ -371,6 +395,12 @@ int main(int argc, char** argv) {
       if (!skeleton_path.empty()) throw;
       log::verbose(std::string("no bone names for labels: ") + e.what());
     }
+    std::unique_ptr<mesh::MeshQuery> reference;
+    if (!reference_path.empty()) {
+      const TriMesh r = io::read_mesh(reference_path);
+      if (r.F.rows() == 0) throw Error(reference_path, "no faces to measure distances to");
+      reference = std::make_unique<mesh::MeshQuery>(r.V, r.F, reference_path);
+    }
     json all = json::array();
     int failures = 0;
     for (const auto& path : files) {
@@ -379,8 +409,10 @@ int main(int argc, char** argv) {
         json j;
         if (io::is_volume_path(path) || std::filesystem::is_directory(path))
           j = volume_info(path, have_names ? &names : nullptr);
-        else if (io::is_mesh_path(path))
+        else if (io::is_mesh_path(path)) {
           j = mesh_info(path, !no_intersections);
+          if (reference) j["distance_to"] = distance_info(path, *reference, reference_path);
+        }
         else if (io::is_tet_path(path))
           j = tet_info(path);
         else if (ext == ".json") {

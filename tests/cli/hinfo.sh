@@ -25,6 +25,12 @@ printf '1 4 0\n0 0 1 2 3\n' > one.ele
 expect 0 "vertices / tets        4 / 1" -- "$H" one.node
 "$H" --json tet.obj one.node > two.json 2>/dev/null
 valid_json two.json
+# --distance-to: to itself 0; moved 2 mm along -x, its corners are 2, 1, 2 and 2 mm from the
+# original surface (the nearest points: the corners of its face x = 0).
+expect 0 "0 / 0 / 0 mm (mean/95%/max)" -- "$H" tet.obj --distance-to tet.obj
+awk '/^v/{printf "v %g %s %s\n", $2 - 2, $3, $4; next} {print}' tet.obj > moved.obj
+expect 0 "1.75 / 2 / 2 mm (mean/95%/max)" -- "$H" moved.obj --distance-to tet.obj
+expect 2 "missing.obj" -- "$H" tet.obj --distance-to missing.obj
 
 # Bad input. Each: exit 2, message names the file, no --summary output.
 python3 - <<'PY'
