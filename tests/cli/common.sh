@@ -58,6 +58,17 @@ with open(path, "w") as out:
 PY
 }
 
+# coarse_fixture_tets OUT: htet of the phantom fixture (truth bones and rig) at coarse settings,
+# about 40k tets (the default mesh is 150k), into OUT; sets S, R and K to the fixture subject,
+# its truth rig and its skeleton.
+coarse_fixture_tets() {
+  S="${HAND_FIXTURE_SUBJECT:?the phantom fixture subject}"
+  R="$S/truth/rig.json"
+  K="$S/skeleton.json"
+  expect 0 "tets" -- "$BIN/htet" --skin "$S/skin/neutral.ply" --bones "$S/truth/bones/p00/full" --rig "$R" \
+    --skeleton "$K" --out "$1" --coarse 5 --crease 2 --bone-size 4
+}
+
 finish() {
   echo "$CHECKS checks, $FAILED failed"
   [ "$FAILED" = 0 ]

@@ -2,13 +2,7 @@
 # flexion of fingers II-V, its last frames again as an independent chunk (--frames), a killed
 # run resumed with --checkpoint, hskin beside it, then bad input: each exits 2 naming the file.
 source "$(dirname "$0")/common.sh"
-S="${HAND_FIXTURE_SUBJECT:?the phantom fixture subject}"
-R="$S/truth/rig.json"
-K="$S/skeleton.json"
-
-# A coarse mesh keeps the test short (about 40k tets; the default mesh is 150k).
-expect 0 "tets" -- "$BIN/htet" --skin "$S/skin/neutral.ply" --bones "$S/truth/bones/p00/full" --rig "$R" \
-  --skeleton "$K" --out tet --coarse 5 --crease 2 --bone-size 4
+coarse_fixture_tets tet
 # Frames 0-2: PIP II-V 0, 10, 20 deg and MP II-V 0, 5, 10 deg, 25 fps.
 python3 - "$K" anim.csv <<'PY'
 import json, sys

@@ -3,12 +3,7 @@
 # skinning with the same rig), both measured against the phantom's truth skin of that pose
 # (hinfo --distance-to).
 source "$(dirname "$0")/common.sh"
-S="${HAND_FIXTURE_SUBJECT:?the phantom fixture subject}"
-R="$S/truth/rig.json"
-K="$S/skeleton.json"
-
-expect 0 "tets" -- "$BIN/htet" --skin "$S/skin/neutral.ply" --bones "$S/truth/bones/p00/full" --rig "$R" \
-  --skeleton "$K" --out tet --coarse 5 --crease 2 --bone-size 4
+coarse_fixture_tets tet
 { head -n 1 "$S/truth/angles.csv"; grep -E '^p0[02],' "$S/truth/angles.csv"; } > poses.csv
 IN=(--tet tet --rig "$R" --skeleton "$K" --anim poses.csv --embed "$S/skin/neutral.ply")
 expect 0 "2 frames" -- "$BIN/hsim" "${IN[@]}" --out sim --no-vtu
