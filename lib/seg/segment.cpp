@@ -143,6 +143,8 @@ Volume segment_bones(const Volume& mri, const Volume& seeds, const rig::Skeleton
     Box box;
   };
   std::vector<Job> jobs;
+  std::string unseeded;  // one warning for all of them (a label map of one object has 26)
+  int unseeded_count = 0;
   for (std::size_t b = 0; b < skeleton.bones.size(); ++b) {
     BoneOutcome out;
     out.name = skeleton.bones[b].name;
@@ -150,7 +152,8 @@ Volume segment_bones(const Volume& mri, const Volume& seeds, const rig::Skeleton
     auto it = seed_box.find(out.label);
     if (it == seed_box.end()) {
       if (o.strict) throw Error("seeds", "bone '" + out.name + "' (label " + std::to_string(out.label) + ") has no seeds");
-      log::warn("bone '" + out.name + "' (label " + std::to_string(out.label) + ") has no seeds: skipped");
+      unseeded += (unseeded.empty() ? "" : ", ") + out.name + " (" + std::to_string(out.label) + ")";
+      ++unseeded_count;
       out.skipped = true;
     } else {
       Box box = expand(it->second, o.margin_mm, mri);
@@ -165,6 +168,9 @@ Volume segment_bones(const Volume& mri, const Volume& seeds, const rig::Skeleton
     }
     S.bones.push_back(out);
   }
+  if (unseeded_count)
+    log::warn(std::to_string(unseeded_count) + (unseeded_count == 1 ? " bone" : " bones") +
+              " of the skeleton without seeds, skipped: " + unseeded);
   std::sort(jobs.begin(), jobs.end(), [](const Job& a, const Job& b) { return a.box.size() > b.box.size(); });
 
   // Solve: each bone's own seeds (class 1) against every other seed (class 2).

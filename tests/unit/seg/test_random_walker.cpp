@@ -301,7 +301,11 @@ TEST(SegmentBones, TwoBonesSeparatedByTheirShells) {
   SegmentOptions o;
   o.margin_mm = 6;
   SegmentSummary S;
+  testing::internal::CaptureStderr();
   Volume labels = segment_bones(T.mri, T.seeds, T.skeleton, o, &S);
+  const std::string warnings = testing::internal::GetCapturedStderr();
+  // One warning names every bone without seeds (a label map of one object had printed 26).
+  EXPECT_NE(warnings.find("1 bone of the skeleton without seeds, skipped: x (4)"), std::string::npos) << warnings;
   int wrong = 0;
   for (int k = 0; k < 20; ++k)
     for (int j = 0; j < 20; ++j)
