@@ -73,8 +73,7 @@ json volume_info(const std::string& path, const rig::Skeleton* names) {
   return j;
 }
 
-json mesh_info(const std::string& path, bool check_intersections) {
-  TriMesh m = io::read_mesh(path);
+json mesh_info(const TriMesh& m, bool check_intersections) {
   mesh::MeshStats s = mesh::mesh_stats(m.V, m.F);
   json j = {{"type", "triangle mesh"},
             {"vertices", s.vertices},
@@ -107,10 +106,10 @@ json mesh_info(const std::string& path, bool check_intersections) {
   return j;
 }
 
-// Distances (mm) from every vertex of `path` to the surface `reference`: mean, 95th percentile,
+// Distances (mm) from every vertex of mesh m (read from `path`) to the surface `reference`: mean, 95th percentile,
 // max (--distance-to: a simulated skin against a scanned or ground-truth one).
-json distance_info(const std::string& path, const mesh::MeshQuery& reference, const std::string& reference_path) {
-  const TriMesh m = io::read_mesh(path);
+json distance_info(const std::string& path, const TriMesh& m, const mesh::MeshQuery& reference,
+                   const std::string& reference_path) {
   std::vector<double> d(static_cast<std::size_t>(m.V.rows()));
   for (Eigen::Index v = 0; v < m.V.rows(); ++v) d[static_cast<std::size_t>(v)] = reference.distance(m.V.row(v).transpose());
   if (d.empty()) throw Error(path, "no vertices to measure");
@@ -410,8 +409,9 @@ int main(int argc, char** argv) {
         if (io::is_volume_path(path) || std::filesystem::is_directory(path))
           j = volume_info(path, have_names ? &names : nullptr);
         else if (io::is_mesh_path(path)) {
-          j = mesh_info(path, !no_intersections);
-          if (reference) j["distance_to"] = distance_info(path, *reference, reference_path);
+          const TriMesh m = io::read_mesh(path);
+          j = mesh_info(m, !no_intersections);
+          if (reference) j["distance_to"] = distance_info(path, m, *reference, reference_path);
         }
         else if (io::is_tet_path(path))
           j = tet_info(path);

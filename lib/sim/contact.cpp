@@ -92,7 +92,7 @@ struct BoneCollider::Impl {
   std::vector<int> free;
   std::vector<std::vector<int>> inside_at_rest;  // per free vertex: bones it is inside at rest
 
-  // Whether x (in bone b's neutral frame) is inside it, and its closest point.
+  // Whether q (in bone b's neutral frame) is inside it.
   static bool inside(const Bone& b, const Eigen::Vector3d& q) { return b.box.contains(q) && b.query->inside(q); }
 };
 
@@ -225,7 +225,11 @@ ContactReport SkinCollider::detect(const Eigen::MatrixXd& X, double stiffness, s
     return Eigen::Vector3d(nsum.normalized());
   };
   tbb::enumerable_thread_specific<std::vector<Found>> local;
-  tbb::enumerable_thread_specific<Found> passed(Found{0, {}, 0});  // vertex: a count here
+  struct Folded {
+    int vertices = 0;
+    double deepest = 0;
+  };
+  tbb::enumerable_thread_specific<Folded> passed;
   tbb::parallel_for(std::size_t(0), n, [&](std::size_t i) {
     const Eigen::Vector3d x = x_of(static_cast<int>(i));
     Eigen::Vector3d nx = Eigen::Vector3d::Zero();  // the vertex's normal, once a face is behind it
@@ -264,17 +268,17 @@ ContactReport SkinCollider::detect(const Eigen::MatrixXd& X, double stiffness, s
     }
     if (deepest.depth > 0) local.local().push_back(deepest);
     if (folded > 0) {
-      Found& p = passed.local();
-      p.depth = std::max(p.depth, folded);
-      ++p.vertex;
+      Folded& p = passed.local();
+      p.deepest = std::max(p.deepest, folded);
+      ++p.vertices;
     }
   });
   std::vector<Found> found;
   for (auto& l : local) found.insert(found.end(), l.begin(), l.end());
   ContactReport r = join(found, out);
-  for (const Found& p : passed) {
-    r.passed += p.vertex;
-    r.max_passed_mm = std::max(r.max_passed_mm, p.depth);
+  for (const Folded& p : passed) {
+    r.passed += p.vertices;
+    r.max_passed_mm = std::max(r.max_passed_mm, p.deepest);
   }
   return r;
 }

@@ -212,11 +212,12 @@ Simulator::Simulator(const SimInputs& in, const SimOptions& o) : impl_(new Impl{
     free[static_cast<std::size_t>(c.vertex)] = 0;
     if (!c.nail) on_bone[static_cast<std::size_t>(c.vertex)] = 1;
   }
-  if (o.bone_collision)
+  if (o.bone_collision) {
     impl_->bones = std::make_unique<BoneCollider>(in.inner, static_cast<int>(in.skeleton.bones.size()), free, in.mesh.V);
     if (const int n = impl_->bones->inside_at_rest())
       log::info(std::to_string(n) + " free tissue vertices lie inside a bone at rest (where bones touch or coarse "
                 "meshes overlap): never in contact with that bone");
+  }
   impl_->held.assign(nv, 0);
   for (const BoneConstraint& c : in.constraints) impl_->held[static_cast<std::size_t>(c.vertex)] = 1;
   impl_->neighbours.resize(nv);

@@ -158,6 +158,8 @@ PY
 expect 2 "different subjects" -- "$BIN/hsim" --tet tet --rig shifted.json --skeleton "$K" --anim anim.csv --out out3
 absent out3
 expect 2 "different subjects" -- "$BIN/hskin" --tet tet --rig shifted.json --skeleton "$K" --anim anim.csv --out out4
+# Without bone contact (the rest frame only: it is solved at once).
+expect 0 "1 frames" -- "$BIN/hsim" "${SIM[@]}" --frames 0:1 --no-bone-collision --no-vtu --out nobone
 expect 1 "--frames" -- "$BIN/hsim" "${SIM[@]}" --frames 3:1 --out out5
 expect 2 "not a range" -- "$BIN/hsim" "${SIM[@]}" --frames 5:9 --out out6
 absent out6
