@@ -54,6 +54,11 @@ int main(int argc, char** argv) {
   app.add_option("--crease-depth", o.crease_depth_mm, "Tets this close to a crease are crease tissue, mm")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 50.0));
+  app.add_option("--flexion-release", o.flexion_release_mm,
+                 "Bone vertices this close to a flexing joint's centre, on the side its flexion closes, slide "
+                 "free instead of being attached, mm (0: the paper's constraints)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 50.0));
   app.add_option("--sweep-step", o.sweep_step_deg, "Range-of-motion sweep step, degrees")
       ->capture_default_str()
       ->check(CLI::Range(0.05, 30.0));

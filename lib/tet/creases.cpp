@@ -6,6 +6,7 @@
 #include "hand/mesh/mesh_query.h"
 #include "face_geometry.h"
 #include "hand/tet/hand_tets.h"
+#include "steps.h"
 
 namespace hand::tet {
 namespace {
@@ -137,6 +138,27 @@ Eigen::VectorXi auto_creases(const TriMesh& skin, const std::vector<TriMesh>& bo
     }
   }
   return labels;
+}
+
+std::vector<char> detail::flexion_released(const TriMesh& inner, const HandTetInputs& in, const HandTetOptions& o) {
+  std::vector<char> out(inner.V.rows(), 0);
+  if (!(o.flexion_release_mm > 0)) return out;
+  const rig::Skeleton& S = in.skeleton;
+  for (const auto& j : S.joints) {
+    const int r = in.rig.joint_index(j.name);
+    if (r < 0 || j.dofs.empty()) continue;
+    const rig::RigJoint& rj = in.rig.joints[r];
+    JointFrame f = joint_frame(rj, in.bones[j.child]);
+    if (!f.valid || rj.range_deg.rows() == 0) continue;
+    // f.palmar is where positive flexion moves the child; a joint that flexes mostly the
+    // other way closes on the other side.
+    if (-rj.range_deg(0, 0) > rj.range_deg(0, 1)) f.palmar = -f.palmar;
+    for (Eigen::Index k = 0; k < inner.V.rows(); ++k) {
+      const Eigen::Vector3d x = inner.V.row(k).transpose() - f.c;
+      if (x.norm() < o.flexion_release_mm && x.dot(f.palmar) > 0) out[k] = 1;
+    }
+  }
+  return out;
 }
 
 }  // namespace hand::tet

@@ -419,8 +419,13 @@ HandTets build_hand_tets(const HandTetInputs& in, const HandTetOptions& o) {
 
   t.reset();
   json sweep;
-  const std::vector<char> in_u = swept_articular_vertices(r.inner, in.bones, S, in.rig, o, &sweep);
+  std::vector<char> in_u = swept_articular_vertices(r.inner, in.bones, S, in.rig, o, &sweep);
   fig["sweep"] = sweep;
+  const std::vector<char> released = detail::flexion_released(r.inner, in, o);
+  int n_released = 0;
+  for (std::size_t k = 0; k < in_u.size(); ++k)
+    if (released[k] && !in_u[k]) in_u[k] = 1, ++n_released;
+  fig["flexion_release"] = {{"mm", o.flexion_release_mm}, {"inner_vertices", n_released}};
   r.seconds["sweep"] = t.seconds();
 
   t.reset();

@@ -16,6 +16,11 @@ struct InnerSurface {
       : query(inner.V, inner.F, "inner surface"), dorsal(dorsal_directions(in.bones, in.skeleton, in.rig)) {}
 };
 
+/// Per inner-surface vertex: 1 where it lies within o.flexion_release_mm of a flexing joint's
+/// centre on the side that the joint's flexion closes (the sign of its larger range end), so
+/// that it is not attached; all 0 when the option is off.
+std::vector<char> flexion_released(const TriMesh& inner, const HandTetInputs& in, const HandTetOptions& o);
+
 /// Bone constraints of the inner-surface vertices outside the swept region U (in_u, per
 /// inner vertex) and of the nail vertices of the skin. outer_kind: the skin's input-style
 /// face labels (kInputNail marks nails; without any, nails are found over the distal

@@ -49,6 +49,10 @@ struct HandTetOptions {
   double opposing_dot = -0.7;    ///< normals this opposed face each other across a joint
   double sweep_step_deg = 1.0;   ///< range-of-motion sweep step per DOF
   double attach_mm = 0.01;       ///< inner vertices this close to a bone are attached
+  /// Inner vertices this close to a flexing joint's centre, on the side its flexion closes
+  /// (palmar for the fingers), are left free to slide: the crease tissue between two
+  /// phalanges that flex together has somewhere to go (0: off, the paper's constraints).
+  double flexion_release_mm = 0;
   TetgenOptions tetgen;
   /// TetGen -m: the surfaces' edge lengths as the interior's size field (finer under the
   /// creases). Off by default: on the 1.5 mm phantom it gives 256k tets against 141k.

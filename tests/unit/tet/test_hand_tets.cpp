@@ -113,6 +113,31 @@ TEST(HandTets, ConstrainedVerticesStayOutOfTheSweptRegion) {
   EXPECT_GT(r.figures["sweep"]["mp"]["parent_faces_in_region"].get<int>(), 10);
 }
 
+TEST(HandTets, FlexionReleaseFreesTheBoneSurfaceOnTheClosingSideOfTheJoint) {
+  // The finger's mp flexes towards +z about x through (0, -1, 0). Attached vertices within
+  // 6 mm of it: count them by side, with and without the release.
+  const auto in = test::finger_inputs();
+  tet::HandTetOptions o;
+  o.flexion_release_mm = 6;
+  const tet::HandTets released = tet::build_hand_tets(in, o);
+  auto near_joint = [](const tet::HandTets& r, double side) {
+    int n = 0;
+    for (const auto& c : r.constraints) {
+      const Eigen::Vector3d x = r.mesh.V.row(c.vertex).transpose() - Eigen::Vector3d(0, -1, 0);
+      if (!c.nail && x.norm() < 6 && side * x.z() > 0) ++n;
+    }
+    return n;
+  };
+  EXPECT_GT(near_joint(finger(), +1), 5);
+  EXPECT_EQ(near_joint(released, +1), 0);
+  EXPECT_EQ(near_joint(released, -1), near_joint(finger(), -1));
+  EXPECT_GT(near_joint(released, -1), 5);
+  const int freed = static_cast<int>(finger().constraints.size() - released.constraints.size());
+  EXPECT_GT(freed, 5);
+  EXPECT_LE(freed, released.figures["flexion_release"]["inner_vertices"].get<int>());
+  EXPECT_EQ(finger().figures["flexion_release"]["inner_vertices"].get<int>(), 0);
+}
+
 TEST(HandTets, MaterialsFollowTheRegions) {
   const tet::HandTets& r = finger();
   const auto& n = r.figures["tets_per_material"];
