@@ -381,6 +381,17 @@ HandTets build_hand_tets(const HandTetInputs& in, const HandTetOptions& o) {
   if (o.align) align_to_scan(in, skin, fig);
   const mesh::MeshQuery skin_query(skin.V, skin.F, in.skin_path);
   check_inputs(in, skin, skin_query);
+  fig["joined_digits"] = joined_digits(in, skin_query);
+  std::string joined;
+  for (const json& p : fig["joined_digits"])
+    if (p["beyond_web"].get<bool>())
+      joined += std::string(joined.empty() ? "" : ", ") + p["digits"][0].get<std::string>() + "-" +
+                p["digits"][1].get<std::string>() + " " + fixed(p["joined_mm"].get<double>(), 0) + " mm (to " +
+                p["to"].get<std::string>() + ")";
+  if (!joined.empty())
+    log::warn(in.skin_path + ": the skin joins neighbouring fingers beyond their webs (a web reaches about half of "
+              "the first phalanx): " + joined + "; the tissue between them is one and tears when they move apart "
+              "(hsim: thumb opposition, spreading)");
   r.seconds["check"] = t.seconds();
 
   t.reset();

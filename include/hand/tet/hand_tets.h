@@ -10,6 +10,7 @@
 #include "hand/io/mesh_io.h"
 #include "hand/io/tet_io.h"
 #include "hand/io/volume.h"
+#include "hand/mesh/mesh_query.h"
 #include "hand/mesh/remesh.h"
 #include "hand/mesh/repair.h"
 #include "hand/rig/rig.h"
@@ -108,6 +109,15 @@ void write_hand_tets(const std::string& out_dir, const HandTets& tets, const rig
 /// (empty: the default one). Throws hand::Error naming the file.
 HandTetInputs read_hand_tet_inputs(const std::string& skin, const std::string& bones_dir, const std::string& rig,
                                    const std::string& skeleton);
+
+/// Neighbouring fingers whose skins are one beyond their web: digits are chains of three
+/// bones on flexing joints that end the skeleton (a finger's phalanges, the thumb's metacarpal
+/// and phalanges), neighbours when their base joints lie within 25 mm. Per pair: the midpoints
+/// between their bone axes at tenths of each bone, from the base out, tested inside `skin`;
+/// {"digits": [a, b], "joined_mm", "first_bone_mm", "to": "bone fraction", "beyond_web"}, with
+/// beyond_web when joined past 0.6 of the first bone (a real web reaches about half of it). The
+/// tissue between such fingers is one, and tears when they move apart (build_hand_tets warns).
+nlohmann::json joined_digits(const HandTetInputs& in, const mesh::MeshQuery& skin);
 
 /// Automatic crease labels (kInputCrease / kInputPalm) of skin faces from the rig: a band of
 /// `band_mm` across each MP, PIP, DIP and thumb joint on its flexion side (the side the

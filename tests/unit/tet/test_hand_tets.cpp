@@ -171,3 +171,69 @@ TEST(HandTets, BoneOutsideTheSkinIsBadInput) {
   EXPECT_THROW(tet::build_hand_tets(in, tet::HandTetOptions()), Error);
 }
 
+
+namespace {
+
+// Two three-phalanx fingers along +y, `spacing` mm apart in x, MP joints at y = 0, each
+// finger's skin a capsule of radius 8; a palm capsule up to `palm_top` on the midline.
+double joined_mm(double spacing, double palm_top, bool* beyond_web) {
+  tet::HandTetInputs in;
+  std::string bones = R"({"name": "carpal", "label": 2, "parent": null})", joints;
+  int label = 3;
+  for (const char* f : {"a", "b"}) {
+    const std::string s(f);
+    std::string parent = "carpal";
+    for (const char* b : {"mc", "prox", "mid", "dist"}) {
+      bones += R"(, {"name": ")" + std::string(b) + s + R"(", "label": )" + std::to_string(label++) +
+               R"(, "parent": ")" + parent + "\"}";
+      const bool flex = std::string(b) != "mc";
+      joints += std::string(joints.empty() ? "" : ", ") + R"({"name": "j)" + std::string(b) + s + R"(", "parent": ")" +
+                parent + R"(", "child": ")" + b + s + R"(", "dofs": )" + (flex ? "1" : "0") + R"(, "dof_names": )" +
+                (flex ? "[\"" + std::string(b) + s + "_flex\"]" : "[]") + R"(, "range_deg": )" +
+                (flex ? "[[0, 90]]" : "[]") + "}";
+      parent = std::string(b) + s;
+    }
+  }
+  in.skeleton = rig::skeleton_from_json(
+      nlohmann::json::parse(R"({"name": "two fingers", "bones": [)" + bones + R"(], "joints": [)" + joints + "]}"),
+      "two fingers");
+  const double y0[] = {-30, 1, 41, 66}, y1[] = {-1, 39, 64, 85}, centre[] = {-35, 0, 40, 65};
+  in.bones.push_back(test::capsule_mesh({0, -50, 0}, {0, -50.01, 0}, 3, 1.0));
+  for (int f = 0; f < 2; ++f)
+    for (int k = 0; k < 4; ++k) {
+      const double x = f * spacing;
+      in.bones.push_back(test::capsule_mesh({x, y0[k], 0}, {x, y1[k], 0}, 3, 1.0));
+      rig::RigJoint j = rig::rig_joint_of(in.skeleton, in.skeleton.joints[static_cast<std::size_t>(4 * f + k)]);
+      j.center = Eigen::Vector3d(x, centre[k], 0);
+      in.rig.joints.push_back(j);
+    }
+  mesh::ImplicitMeshOptions o;
+  o.facet_size_mm = 1.5;
+  o.approximation_mm = 0.15;
+  const TriMesh skin = mesh::mesh_implicit(
+      [&](const Eigen::Vector3d& p) {
+        return std::min({test::capsule(p, {0, -40, 0}, {0, 84, 0}, 8), test::capsule(p, {spacing, -40, 0}, {spacing, 84, 0}, 8),
+                         test::capsule(p, {0.5 * spacing, -40, 0}, {0.5 * spacing, palm_top - 16, 0}, 16)});
+      },
+      Eigen::Vector3d(0.5 * spacing, 20, 0), 90, o);
+  const nlohmann::json pairs = tet::joined_digits(in, mesh::MeshQuery(skin.V, skin.F, "two fingers"));
+  EXPECT_EQ(pairs.size(), 1u);
+  if (pairs.empty()) return -1;
+  EXPECT_NEAR(pairs[0]["first_bone_mm"].get<double>(), 40.0, 1e-9);
+  *beyond_web = pairs[0]["beyond_web"].get<bool>();
+  return pairs[0]["joined_mm"].get<double>();
+}
+
+}  // namespace
+
+TEST(HandTets, FingersJoinedBeyondTheirWebAreFound) {
+  bool beyond = false;
+  // 14 mm apart with radius 8: one volume all the way (midpoints inside through the tip).
+  EXPECT_GT(joined_mm(14, 0, &beyond), 80.0);
+  EXPECT_TRUE(beyond);
+  // 24 mm apart: separate above a palm whose top is 12 mm past the MP joints on the midline.
+  const double web = joined_mm(24, 12, &beyond);
+  EXPECT_GE(web, 8.0);
+  EXPECT_LE(web, 12.0);
+  EXPECT_FALSE(beyond);
+}
