@@ -31,6 +31,11 @@ int main(int argc, char** argv) {
                  "Folder with real bone meshes and placement.json (README.md) instead of the "
                  "procedural bones");
   app.add_option("--skeleton", skeleton_path, "Skeleton definition (default: share/skeleton.json)");
+  app.add_option("--spread", o.spread_deg,
+                 "Neutral finger spread at the MP joints, degrees (index radial, ring and little ulnar; 0: the fingers "
+                 "as built, whose skins are one up to about the PIP joints)")
+      ->capture_default_str()
+      ->check(CLI::Range(-10.0, 30.0));
   app.add_flag("--no-pictures", no_pictures, "Skip the mid-slice PNG of each pose");
   app.add_flag("--force", force, "Replace the subject folder if it exists");
   return tool.run(argc, argv, [&] {

@@ -430,6 +430,23 @@ void add_soft_tissue(Anatomy& A) {
   }
 }
 
+void spread_fingers(Anatomy& A, double deg) {
+  if (deg == 0) return;
+  const std::pair<int, double> turns[] = {{2, 1.0}, {4, -1.0}, {5, -1.6}};
+  for (const auto& [finger, k] : turns) {
+    const std::string f = std::to_string(finger);
+    const BoneShape& mc = A.bones[required_bone(A.skeleton, "mc" + f)];
+    const Eigen::Vector3d c = mc.to_world * mc.head_center();
+    const Eigen::Isometry3d turn = Eigen::Translation3d(c) *
+                                   Eigen::AngleAxisd(rad(k * deg), mc.to_world.linear().col(2).normalized()) *
+                                   Eigen::Translation3d(-c);
+    for (const std::string& n : {"prox" + f, "mid" + f, "dist" + f}) {
+      BoneShape& b = A.bones[required_bone(A.skeleton, n)];
+      b.to_world = turn * b.to_world;
+    }
+  }
+}
+
 rig::Rig build_truth_rig(const Anatomy& A, unsigned seed) {
   std::mt19937 rng(seed * 7919u + 17u);
   std::uniform_real_distribution<double> tilt_deg(2.0, 5.0);

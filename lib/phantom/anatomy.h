@@ -127,6 +127,12 @@ Anatomy build_mesh_anatomy(const rig::Skeleton& skeleton, const std::string& dir
 /// must be the default 27-bone hand with its bone shapes and frames set.
 void add_soft_tissue(Anatomy& anatomy);
 
+/// Spreads the fingers of the neutral pose: each finger's phalanges turned at its MP joint
+/// (the metacarpal's head centre) about the metacarpal's dorsal axis, the index by `deg`
+/// radially, the ring finger by `deg` and the little finger by 1.6 `deg` ulnarly, the middle
+/// finger not at all. Their soft tissue moves with them. Before build_truth_rig.
+void spread_fingers(Anatomy& anatomy, double deg);
+
 /// Index of bone `name` in `skeleton`; throws hand::Error when it has none.
 int required_bone(const rig::Skeleton& skeleton, const std::string& name);
 

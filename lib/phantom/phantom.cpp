@@ -110,6 +110,7 @@ json make_phantom(const std::string& dir, const rig::Skeleton& skeleton, const P
   json figures;
   json mesh_bones;
   Anatomy A = o.bones_dir.empty() ? build_anatomy(skeleton) : build_mesh_anatomy(skeleton, o.bones_dir, &mesh_bones);
+  spread_fingers(A, o.spread_deg);
   figures["seconds_anatomy"] = total.seconds();
   if (!o.bones_dir.empty()) figures["mesh_bones"] = mesh_bones;
   rig::Rig truth_rig = build_truth_rig(A, o.seed);

@@ -21,6 +21,9 @@ struct PhantomOptions {
   double skin_facet_mm = 0.45;    ///< skin/neutral.obj: facet size (>200k triangles at 0.45)
   double truth_skin_facet_mm = 1.2;  ///< truth/skin/pNN.obj facet size
   bool pictures = true;           ///< mri/pNN.png
+  /// Neutral finger spread at the MP joints, degrees (index radial, ring and little ulnar):
+  /// 0 keeps the fingers as built, whose skins are one up to about the PIP joints.
+  double spread_deg = 0;
   /// Real bone meshes instead of the procedural bones: a folder with placement.json
   /// (README.md, "hphantom --bones"); empty: procedural.
   std::string bones_dir;
