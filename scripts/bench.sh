@@ -22,8 +22,8 @@ export_dir="$(mktemp -d)"
 trap 'rm -rf "$raw" "$peer_txt" "$peer_txt".* "$export_dir"' EXIT
 for prog in "$build"/bench/hand_bench_*; do
   for c in $("$prog" --list | grep -E "$filter"); do
-    # hsim over the thumb opposition: only when the filter names it (minutes per run, and it
-    # does not converge past its third frame yet: issue 14).
+    # hsim over the thumb opposition (a phantom with its fingers spread 8 degrees): only when the
+    # filter names it (minutes per run; the 40k mesh about 7 minutes, the 100k one longer).
     [[ "$c" == *opposition* && "$filter" != *opposition* ]] && continue
     for ((r = 0; r < runs; r++)); do
       "$prog" "$c" >> "$raw"

@@ -199,7 +199,7 @@ void export_problem(const fs::path& subject, const fs::path& out, double degrees
 // on a size case's mesh: median seconds and Newton iterations per frame, one factorization and
 // one assembly, contacts, peak memory.
 void run_opposition(const fs::path& subject, const SizeCase& c) {
-  const fs::path dir = tets(subject, size_mesh_name(c), size_options(c));
+  const fs::path dir = tets(subject, "spread8-" + size_mesh_name(c), size_options(c));
   const sim::SimInputs in = sim::read_sim_inputs(dir.string(), (subject / "truth/rig.json").string(),
                                                  (subject / "skeleton.json").string());
   std::map<std::string, Eigen::MatrixXd> bones;
@@ -211,7 +211,9 @@ void run_opposition(const fs::path& subject, const SizeCase& c) {
   oo.duration_s = 2;
   std::vector<rig::Angles> frames;
   rig::opposition_sequence(in.skeleton, in.rig, rig::fingertip_pads(in.skeleton, in.rig, bones), oo, frames);
-  const sim::Simulator simulator(in, sim::SimOptions());
+  sim::SimOptions so;
+  so.solve.max_iterations = 100;  // as cli.hsim_opposition: the contact frames need more than 50
+  const sim::Simulator simulator(in, so);
   Eigen::MatrixXd X = in.mesh.V;
   rig::Angles from;
   std::vector<double> seconds, iterations, factorize, assemble;
@@ -272,7 +274,12 @@ int main(int argc, char** argv) {
       return 0;
     }
     if (!std::strcmp(argv[1], "sim-opposition-40k") || !std::strcmp(argv[1], "sim-opposition-100k")) {
-      run_opposition(subject, sizes[argv[1][15] == '4' ? 0 : 2]);
+      // The fingers spread 8 degrees at rest: as built their skins are one up to the PIP joints,
+      // and the opposition tears the tissue between index and middle finger (hphantom --spread).
+      phantom::PhantomOptions spread = o;
+      spread.spread_deg = 8;
+      run_opposition(bench::cached_phantom("HAND_BENCH_SIM_SPREAD_SUBJECT", spread, "hand-bench-sim-spread8"),
+                     sizes[argv[1][15] == '4' ? 0 : 2]);
       return 0;
     }
     if (!std::strcmp(argv[1], "sim-hand-pip30")) {

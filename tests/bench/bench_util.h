@@ -29,7 +29,9 @@ inline double peak_mb() {
 inline bool phantom_is_current(const std::filesystem::path& dir, const phantom::PhantomOptions& o) {
   try {
     const rig::Skeleton sk = rig::default_skeleton();
-    const rig::Rig truth = phantom::build_truth_rig(phantom::build_anatomy(sk), o.seed);
+    phantom::Anatomy anatomy = phantom::build_anatomy(sk);
+    phantom::spread_fingers(anatomy, o.spread_deg);
+    const rig::Rig truth = phantom::build_truth_rig(anatomy, o.seed);
     const rig::PoseTransforms have = rig::load_transforms((dir / "truth" / "transforms.json").string());
     std::vector<phantom::PoseSpec> poses = phantom::builtin_poses();
     poses.resize(static_cast<std::size_t>(o.poses));
