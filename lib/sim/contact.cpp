@@ -27,6 +27,7 @@ struct Found {
   int vertex;
   PlanePenalty penalty;
   double depth;
+  int surface = -1;  // the bone (BoneCollider)
 };
 
 ContactReport join(std::vector<Found>& found, std::vector<PlanePenalty>& out) {
@@ -35,7 +36,7 @@ ContactReport join(std::vector<Found>& found, std::vector<PlanePenalty>& out) {
   for (const Found& f : found) {
     out.push_back(f.penalty);
     ++r.contacts;
-    r.max_depth_mm = std::max(r.max_depth_mm, f.depth);
+    if (f.depth > r.max_depth_mm) r.max_depth_mm = f.depth, r.deepest_vertex = f.vertex, r.deepest_surface = f.surface;
   }
   return r;
 }
@@ -162,7 +163,7 @@ ContactReport BoneCollider::detect(const Eigen::MatrixXd& X, const std::vector<r
       const mesh::ClosestPoint c = b.query->closest(q);
       if (c.distance <= deepest.depth) continue;
       const Eigen::Vector3d n = M.linear() * (c.point - q) / std::max(c.distance, 1e-300);
-      deepest = {v, {v, M * c.point, n, stiffness}, c.distance};
+      deepest = {v, {v, M * c.point, n, stiffness}, c.distance, b.index};
     }
     if (deepest.depth > 0) local.local().push_back(deepest);
   });

@@ -50,7 +50,8 @@ std::vector<std::string> row_of(int frame, const std::string& name, const FrameR
           g(r.solve.gradient_norm / std::max(r.solve.initial_gradient_norm, 1e-300)),
           std::to_string(r.continuation_steps), g(r.max_self_penetration_mm), std::to_string(r.solve.contacts),
           fixed(r.factorize_seconds, 3), fixed(r.assemble_seconds, 3), fixed(r.contact_seconds, 3),
-          std::to_string(r.factorizations), std::to_string(r.cg_iterations), std::to_string(r.folded_through)};
+          std::to_string(r.factorizations), std::to_string(r.cg_iterations), std::to_string(r.folded_through),
+          r.penetrated_bone, std::to_string(r.penetrating_vertex)};
 }
 
 // The checkpoint: magic, key, next frame, the rows so far (CSV text), then X (#V by 3 doubles).
@@ -184,7 +185,8 @@ void move_contents(const fs::path& from, const io::StagedFolder& to) {
 std::vector<std::string> frames_csv_header() {
   return {"frame", "newton_iterations", "gradient_norm", "energy", "min_J", "inverted", "max_penetration_mm",
           "self_contacts", "seconds", "name", "status", "relative_gradient", "continuation_steps",
-          "max_self_penetration_mm", "active_penalties", "factorize_seconds", "assemble_seconds", "contact_seconds", "factorizations", "cg_iterations", "folded_through", "volume_mm3",
+          "max_self_penetration_mm", "active_penalties", "factorize_seconds", "assemble_seconds", "contact_seconds", "factorizations", "cg_iterations", "folded_through",
+          "penetrated_bone", "penetrating_vertex", "volume_mm3",
           "volume_change_percent"};
 }
 

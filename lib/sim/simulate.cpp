@@ -292,7 +292,12 @@ FrameResult Simulator::solve(const rig::Angles& from, const rig::Angles& to, Eig
     r.inverted = static_cast<int>((J.array() <= 0).count());
   }
   std::vector<PlanePenalty> found;
-  if (m.bones) r.max_penetration_mm = m.bones->detect(X, B, m.o.contact_stiffness, found).max_depth_mm;
+  if (m.bones) {
+    const ContactReport c = m.bones->detect(X, B, m.o.contact_stiffness, found);
+    r.max_penetration_mm = c.max_depth_mm;
+    r.penetrating_vertex = c.deepest_vertex;
+    if (c.deepest_surface >= 0) r.penetrated_bone = m.in.skeleton.bones[static_cast<std::size_t>(c.deepest_surface)].name;
+  }
   if (m.skin) {
     const ContactReport c = m.skin->detect(X, m.o.contact_stiffness, found);
     r.self_contacts = c.contacts;

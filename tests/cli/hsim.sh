@@ -33,9 +33,9 @@ for r in rows:
           f"min J {float(r['min_J']):.3f}, penetration {float(r['max_penetration_mm']):.4f} mm, "
           f"volume {float(r['volume_change_percent']):+.3f} %")
     assert r["status"] == "converged" and int(r["inverted"]) == 0
-    # measured: at most 0.0266 mm (frame 2; the penalty's 0.02 mm cubic start holds a vertex
-    # about 0.01 mm deeper than a plain quadratic did), 0.161 % volume lost (frame 2)
-    assert float(r["max_penetration_mm"]) <= 0.04
+    # measured: at most 0.0084 mm (frame 2; 0.0266 with the contact penalty at 10 N/mm instead
+    # of 100), 0.160 % volume lost (frame 2)
+    assert float(r["max_penetration_mm"]) <= 0.013
     assert abs(float(r["volume_change_percent"])) <= 0.21
 PY
 for f in seq/f0000.obj seq/f0001.obj seq/f0002.obj seq/f0002.vtu seq/hand.pvd; do
@@ -54,10 +54,11 @@ a, b = verts(sys.argv[1]), verts(sys.argv[2])
 assert len(a) == len(b)
 d = [sum((x - y) ** 2 for x, y in zip(p, q)) ** 0.5 for p, q in zip(a, b)]
 print(f"chunk vs sequential: max {max(d):.2e} mm, mean {sum(d) / len(d):.2e} mm")
-# measured: max 1.07e-4 mm, mean 3.0e-6 mm (the solves stop on a full Newton step of at most
+# measured: max 1.12e-3 mm, mean 8.3e-6 mm (the solves stop on a full Newton step of at most
 # 1e-3 mm, with the frozen contact planes checked against a fresh search at the solution; CG
-# on an earlier factorization and the contact guard in the line search)
-assert max(d) <= 1.6e-4
+# on an earlier factorization and the contact guard in the line search; with the contact
+# penalty at 10 N/mm instead of 100 the chunk was 1.07e-4 mm away)
+assert max(d) <= 1.7e-3
 PY
 [ -e chunk/frames-2-3.csv ] || fail "chunk/frames-2-3.csv missing"
 

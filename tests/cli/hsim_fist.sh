@@ -29,12 +29,13 @@ print(f"hskin: volume {float(lbs['volume_change_percent']):+.2f} %, bone penetra
 assert sim["status"] == "converged" and int(sim["inverted"]) == 0
 # measured: hsim 1.210 mm mean and 2.85 mm 95th percentile from the truth skin, hskin 1.302 and
 # 2.97 (the two differ near the joints; palm and back follow the bones either way); volume
-# -2.79 % against -3.88 %; bone penetration 0.150 mm, min J 0.156, 220 Newton steps in 14
-# continuation steps. The FEM must stay nearer the truth than skinning, by most of its margin.
+# -2.78 % against -3.88 %; bone penetration 0.094 mm (0.150 with the contact penalty at 10 N/mm
+# instead of 100), min J 0.156, 217 Newton steps in 14 continuation steps. The FEM must stay
+# nearer the truth than skinning, by most of its margin.
 assert ds["mean_mm"] <= 1.5 * 1.210 and ds["mean_mm"] < dl["mean_mm"] - 0.05
 assert ds["p95_mm"] < dl["p95_mm"]
 assert abs(float(sim["volume_change_percent"])) < abs(float(lbs["volume_change_percent"])) - 0.5
-assert float(sim["max_penetration_mm"]) <= 0.225
+assert float(sim["max_penetration_mm"]) <= 0.14
 assert float(sim["min_J"]) >= 0.1
 PY
 finish

@@ -43,15 +43,17 @@ print(f"hsim: {f['status']}, {f['newton_iterations']} Newton steps in {f['contin
       f"{float(f['volume_change_percent']):+.2f} %; thumb pad to index pad {gap:.2f} mm")
 assert all(not p["beyond_web"] for p in joined)
 assert f["status"] == "converged" and int(f["inverted"]) == 0
-# measured: converged in 478 Newton steps over 28 continuation steps (it needs more than 50 in
-# its last ones), energy 367.3 (as built, without the spread: 23,000, not converged), min J
-# 0.110, 11 skin contacts with the pads 0.84 mm apart (the embedded 1.2 mm skin against the
-# tets' 5 mm one), volume -2.09 %. Not yet the issue's targets: bone penetration 0.883 mm
-# (target 0.1), 34 skin vertices folded through the flexed index's creases (2.99 mm).
-assert float(f["energy"]) <= 1.5 * 367.3
-assert float(f["min_J"]) >= 0.110 / 1.5
-assert int(f["self_contacts"]) > 0 and gap <= 1.5 * 0.84
-assert abs(float(f["volume_change_percent"])) <= 1.5 * 2.09
-assert float(f["max_penetration_mm"]) <= 1.5 * 0.883
+# measured: converged in 501 Newton steps over 28 continuation steps (it needs more than 50 in
+# its last ones), energy 390.8 (as built, without the spread: 23,000, not converged), min J
+# 0.098, 6 skin contacts with the pads 0.76 mm apart (the embedded 1.2 mm skin against the
+# tets' 5 mm one), volume -2.13 %, bone penetration 0.127 mm (the flexed index's tissue into its
+# proximal phalanx; 0.883 with the contact penalty at 10 N/mm instead of 100). Not yet the
+# issue's targets: 27 skin vertices folded through the flexed index's creases (2.95 mm).
+assert float(f["energy"]) <= 1.5 * 390.8
+assert float(f["min_J"]) >= 0.098 / 1.5
+assert int(f["self_contacts"]) > 0 and gap <= 1.5 * 0.76
+assert abs(float(f["volume_change_percent"])) <= 1.5 * 2.13
+assert float(f["max_penetration_mm"]) <= 1.5 * 0.127
+assert f["penetrated_bone"] == "prox2"  # measured: tet vertex 5309 into the index's proximal phalanx
 PY
 finish

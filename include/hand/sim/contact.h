@@ -28,6 +28,8 @@ double penetration(const PlanePenalty& c, const Eigen::Vector3d& x);
 struct ContactReport {
   int contacts = 0;           ///< vertices behind a surface
   double max_depth_mm = 0;    ///< the deepest of them
+  int deepest_vertex = -1;    ///< its vertex (-1: none)
+  int deepest_surface = -1;   ///< BoneCollider: the bone it is inside (skeleton index)
   int passed = 0;             ///< skin vertices deeper behind skin than contact goes (no penalty)
   double max_passed_mm = 0;   ///< the deepest of those
 };

@@ -37,7 +37,9 @@ SimInputs read_sim_inputs(const std::string& tet_dir, const std::string& rig_pat
 
 struct SimOptions {
   double spring = 10.0;             ///< N/mm, constrained vertex to its bone point
-  double contact_stiffness = 10.0;  ///< N/mm, bone and skin contact penalties
+  /// N/mm, bone and skin contact penalties. 100: at the thumb opposition's contact frame 10 let the
+  /// flexed index's tissue 0.88 mm into its proximal phalanx, 100 lets it 0.13 mm (same convergence).
+  double contact_stiffness = 100.0;
   bool bone_collision = true;
   bool self_collision = true;
   double self_exclusion_mm = 8.0;   ///< skin closer than this at rest never collides
@@ -69,6 +71,8 @@ struct FrameResult {
   bool converged = false;           ///< every step converged
   int inverted = 0;                 ///< tets with J <= 0 (the line search keeps this 0)
   double max_penetration_mm = 0;    ///< deepest tissue vertex inside a bone, after the solve
+  std::string penetrated_bone;      ///< the bone it is inside (empty: none)
+  int penetrating_vertex = -1;      ///< that tet vertex (-1: none)
   int self_contacts = 0;            ///< skin vertices pressed against skin at the solution
   double max_self_penetration_mm = 0;  ///< contacts and folds (below) alike
   int folded_through = 0;           ///< skin vertices more than 1 mm behind skin: folded through, not pressed

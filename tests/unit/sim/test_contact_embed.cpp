@@ -259,6 +259,8 @@ TEST(Contact, TissueInsideABoneAtRestIsNeverInContactWithIt) {
   EXPECT_EQ(found[0].vertex, 1);
   EXPECT_EQ(found[1].vertex, 2);
   EXPECT_NEAR(r.max_depth_mm, 0.3, 1e-9);
+  EXPECT_EQ(r.deepest_vertex, 2);  // 0.3 mm inside the moved cube's face x = 2.3; vertex 1 only 0.1
+  EXPECT_EQ(r.deepest_surface, 0);
   found.clear();
   EXPECT_EQ(BoneCollider(bone, 1, {1, 1, 1}).detect(rest, moved, 10.0, found).contacts, 3);
   EXPECT_THROW(BoneCollider(bone, 1, {1, 1, 1}, Eigen::MatrixXd::Zero(2, 3)), Error);
