@@ -151,8 +151,10 @@ PY
 echo "   tets: $subject/tet/hand.vtu (ParaView), constraints.json, summary.json"
 
 # 6. The soft tissue (hsim) and the skinning baseline (hskin) over the start of hrig's thumb
-# opposition (its first 0.2 s: 5 frames at 25 fps; hsim's large flexions are slow and not yet
-# robust, issue 14). The run reports what converged.
+# opposition (its first 0.2 s: 5 frames at 25 fps; the sample hand is hphantom's default, whose
+# fingers' skins are one up to the PIP joints, and the rest of the opposition tears the tissue
+# between index and middle finger: on a phantom made with --spread 8 it converges, README hsim,
+# issue 14). The run reports what converged.
 echo "-- hsim: quasi-static FEM of the soft tissue, thumb opposition frames 0-4 (0.2 s at 25 fps)"
 head -n 6 "$subject/anim/opposition.csv" > "$subject/anim/opposition-start.csv"
 "$bin/hsim" --subject "$subject" --anim opposition-start --allow-unconverged --quiet --summary "$out/hsim.json"
