@@ -45,26 +45,27 @@ std::vector<Segment> digit(const HandTetInputs& in, int base) {
   return out;
 }
 
-// Base bones of the digits: the first of three bones on flexing joints that end the chain
-// (a finger's phalanges; the thumb's metacarpal and phalanges).
-std::vector<int> digit_bases(const HandTetInputs& in) {
-  std::vector<int> bases;
+// The digits: chains of three bones on flexing joints that end the skeleton (a finger's
+// phalanges; the thumb's metacarpal and phalanges).
+std::vector<std::vector<Segment>> digits(const HandTetInputs& in) {
+  std::vector<std::vector<Segment>> out;
   for (int b = 0; b < static_cast<int>(in.skeleton.bones.size()); ++b) {
-    const std::vector<Segment> d = digit(in, b);
-    if (d.size() == 3 && in.skeleton.children(d.back().bone).empty()) bases.push_back(b);
+    std::vector<Segment> d = digit(in, b);
+    if (d.size() == 3 && in.skeleton.children(d.back().bone).empty()) out.push_back(std::move(d));
   }
-  return bases;
+  return out;
 }
 
 }  // namespace
 
 nlohmann::json joined_digits(const HandTetInputs& in, const mesh::MeshQuery& skin) {
   const double kNeighbourMm = 25, kWebFraction = 0.6;
-  const std::vector<int> bases = digit_bases(in);
+  const std::vector<std::vector<Segment>> all = digits(in);
   nlohmann::json pairs = nlohmann::json::array();
-  for (std::size_t i = 0; i < bases.size(); ++i)
-    for (std::size_t k = i + 1; k < bases.size(); ++k) {
-      const std::vector<Segment> a = digit(in, bases[i]), b = digit(in, bases[k]);
+  for (std::size_t i = 0; i < all.size(); ++i)
+    for (std::size_t k = i + 1; k < all.size(); ++k) {
+      const std::vector<Segment>& a = all[i];
+      const std::vector<Segment>& b = all[k];
       if ((a[0].from - b[0].from).norm() > kNeighbourMm) continue;
       double joined_mm = 0, along = 0, fraction = 0;
       int segment = 0;

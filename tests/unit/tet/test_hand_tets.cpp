@@ -228,10 +228,13 @@ double joined_mm(double spacing, double palm_top, bool* beyond_web) {
 
 TEST(HandTets, FingersJoinedBeyondTheirWebAreFound) {
   bool beyond = false;
-  // 14 mm apart with radius 8: one volume all the way (midpoints inside through the tip).
-  EXPECT_GT(joined_mm(14, 0, &beyond), 80.0);
+  // 14 mm apart with radius 8: one volume all the way, through the tip: 40 + 25 + 23 mm
+  // (measured 87.99).
+  EXPECT_NEAR(joined_mm(14, 0, &beyond), 88.0, 0.5);
   EXPECT_TRUE(beyond);
-  // 24 mm apart: separate above a palm whose top is 12 mm past the MP joints on the midline.
+  // 24 mm apart: separate above a palm whose top is 12 mm past the MP joints on the midline
+  // (measured 8.00: the samples are 4 mm apart along the 40 mm first bone, and the one at 12 mm
+  // lies on the palm's surface).
   const double web = joined_mm(24, 12, &beyond);
   EXPECT_GE(web, 8.0);
   EXPECT_LE(web, 12.0);
