@@ -78,6 +78,9 @@ set_tests_properties(cli.htet PROPERTIES FIXTURES_REQUIRED phantom ENVIRONMENT
 # Command-line tests that read the phantom fixture subject.
 set_tests_properties(cli.hsim cli.hsim_fist PROPERTIES FIXTURES_REQUIRED phantom TIMEOUT 900
   ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share;HAND_FIXTURE_SUBJECT=${HAND_FIXTURE_SUBJECT}")
+# 3D Slicer's NRRD and .seg.nrrd against SimpleITK: skipped (exit 77) where it cannot be installed.
+set_tests_properties(cli.slicer PROPERTIES FIXTURES_REQUIRED phantom SKIP_RETURN_CODE 77
+  ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share;HAND_FIXTURE_SUBJECT=${HAND_FIXTURE_SUBJECT}")
 # Makes its own phantom (hphantom --spread 8 at 2 mm) and solves one opposition frame.
 set_tests_properties(cli.hsim_opposition PROPERTIES TIMEOUT 900)
 # hview renders: under xvfb-run, skipped (exit 77) where it is not installed.

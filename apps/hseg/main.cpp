@@ -12,10 +12,26 @@
 #include "hand/seg/cortical.h"
 #include "hand/seg/label_files.h"
 #include "hand/seg/segment.h"
+#include "hand/seg/slicer_seeds.h"
 #include "hand/subject/subject.h"
 
 namespace fs = std::filesystem;
 using namespace hand;
+
+namespace {
+
+// A 3D Slicer segmentation as seeds on the scan's grid, with a word on what was dropped.
+Volume slicer_seeds(const std::string& path, const rig::Skeleton& skeleton, const Volume& mri) {
+  seg::SlicerSeedReport r;
+  Volume seeds = seg::seeds_from_slicer(io::read_slicer_segmentation(path), skeleton, mri, path, &r);
+  if (r.overlapping > 0)
+    log::warn(path + ": " + std::to_string(r.overlapping) + " voxels lie in two segments of different bones: left unlabeled");
+  if (r.outside > 0) log::warn(path + ": " + std::to_string(r.outside) + " segment voxels outside the scan: dropped");
+  log::info(path + ": " + std::to_string(r.voxels) + " seed voxels from 3D Slicer's segments");
+  return seeds;
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   cli::Tool tool("hseg", "Segment the bones of a hand MRI from seed strokes (random walker)");
@@ -73,7 +89,10 @@ int main(int argc, char** argv) {
         subject::require(s, mri_path);
       }
       if (seeds_path.empty()) {
+        // ITK-SNAP's seeds/pNN.nii.gz, else 3D Slicer's seeds/pNN.seg.nrrd.
         seeds_path = subject::seeds(s, pose).string();
+        const fs::path slicer = s / "seeds" / (pose + ".seg.nrrd");
+        if (!fs::exists(seeds_path) && fs::exists(slicer)) seeds_path = slicer.string();
         subject::require(s, seeds_path);
       }
       if (out_path.empty()) out_path = subject::labels(s, pose, m).string();
@@ -88,11 +107,12 @@ int main(int argc, char** argv) {
       throw CLI::ValidationError("inputs", "give --subject, or --mri, --seeds and --out");
     rig::Skeleton skeleton = skeleton_path.empty() ? rig::default_skeleton() : rig::load_skeleton(skeleton_path);
     Volume mri = io::read_volume(mri_path);
-    Volume seeds = io::read_volume(seeds_path);
+    Volume seeds = io::is_slicer_segmentation_path(seeds_path) ? slicer_seeds(seeds_path, skeleton, mri)
+                                                               : io::read_volume(seeds_path);
     seg::check_segmentation_input(mri, seeds, mri_path, seeds_path);
 
     std::string stem = out_path;
-    for (const char* ext : {".nii.gz", ".nii", ".mha", ".mhd", ".vti"})
+    for (const char* ext : {".nii.gz", ".nii", ".mha", ".mhd", ".vti", ".nrrd"})
       if (io::extension(stem) == ext) stem = stem.substr(0, stem.size() - std::string(ext).size());
     seg::PreviousRun previous;
     Volume init;

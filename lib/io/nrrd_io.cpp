@@ -1,14 +1,18 @@
-// NRRD volumes (.nrrd with attached data, .nhdr with a "data file:"), read only.
+// NRRD volumes: .nrrd with attached data, .nhdr with a "data file:"; written as .nrrd (gzip,
+// LPS, as 3D Slicer writes them). 3D Slicer's segmentations (.seg.nrrd) are read with their
+// layers and key/value pairs (read_nrrd_layers; segment names: lib/io/slicer_seg.cpp).
 //
 // The header is parsed here, not with vtkNrrdReader, because VTK 9.1's vtkNrrdReader ignores
 // the orientation in "space directions" (checked: its output has an identity direction and
 // spacings taken from the vectors) and ignores "space" (an LPS origin is returned as it is),
 // so oblique or LPS volumes, which is what 3D Slicer writes, would land in the wrong place.
 //
-// Supported: dimension 3; types int8..uint64, float, double (all NRRD spellings); encodings
-// raw, gzip and ascii; endian; byte skip (-1 for raw) and line skip; space RAS, LAS, LPS and
-// scanner-xyz (taken as RAS; also a bare "space dimension: 3"); space directions and space
-// origin, else spacings with the origin at 0. World positions are converted to RAS.
+// Supported: dimension 3, or 4 with a first, non-spatial axis (a "none" space direction: the
+// layers of a segmentation, or any list of volumes); types int8..uint64, float, double (all
+// NRRD spellings); encodings raw, gzip and ascii; endian; byte skip (-1 for raw) and line
+// skip; space RAS, LAS, LPS and scanner-xyz (taken as RAS; also a bare "space dimension: 3");
+// space directions and space origin, else spacings with the origin at 0. World positions are
+// converted to RAS.
 #include <Eigen/Dense>
 #include <cctype>
 #include <cmath>
@@ -103,20 +107,35 @@ bool parse_vectors(const std::string& text, std::vector<Eigen::Vector3d>& out) {
   }
 }
 
-}  // namespace
+struct Header {
+  std::map<std::string, std::string> fields;     ///< lower-case field name -> value
+  std::map<std::string, std::string> key_values;  ///< "key:=value" lines, as written
+  std::size_t data_offset = 0;                    ///< first byte after the blank line
+  bool ended = false;                             ///< a blank line closed the header
 
-Volume read_nrrd(const std::string& path) {
-  const std::string bytes = read_binary_file(path);
+  const std::string* get(std::initializer_list<const char*> keys) const {
+    for (const char* k : keys) {
+      auto it = fields.find(k);
+      if (it != fields.end()) return &it->second;
+    }
+    return nullptr;
+  }
+  const std::string& require(const std::string& path, const char* key) const {
+    const std::string* v = get({key});
+    if (!v) throw Error(path, std::string("NRRD header has no '") + key + "' field");
+    return *v;
+  }
+};
+
+/// The header's lines up to the first empty line (or the end of a detached header).
+Header parse_header(const std::string& path, const std::string& bytes) {
   if (bytes.compare(0, 7, "NRRD000") != 0)
     throw Error(path, "not a NRRD file (no NRRD000x magic on the first line)");
-
-  // Header: lines up to the first empty line (or the end of a detached header).
-  std::map<std::string, std::string> fields;
+  Header h;
   std::size_t pos = bytes.find('\n');
   if (pos == std::string::npos) throw Error(path, "NRRD header has no fields");
   ++pos;
   int line_no = 1;
-  bool ended = false;
   while (pos < bytes.size()) {
     if (pos > kMaxHeaderBytes) throw Error(path, "NRRD header longer than 1 MiB (corrupt?)");
     std::size_t nl = bytes.find('\n', pos);
@@ -126,86 +145,90 @@ Volume read_nrrd(const std::string& path) {
     ++line_no;
     if (!line.empty() && line.back() == '\r') line.pop_back();
     if (line.empty()) {
-      ended = true;
+      h.ended = true;
       break;
     }
     if (line[0] == '#') continue;
-    if (line.find(":=") != std::string::npos) continue;  // key/value pairs: not ours
+    if (const auto kv = line.find(":="); kv != std::string::npos) {
+      h.key_values[line.substr(0, kv)] = line.substr(kv + 2);
+      continue;
+    }
     const auto colon = line.find(": ");
     if (colon == std::string::npos)
       throw Error(path, "NRRD header line " + std::to_string(line_no) + " is not 'field: value'");
-    fields[to_lower(trim(line.substr(0, colon)))] = trim(line.substr(colon + 2));
+    h.fields[to_lower(trim(line.substr(0, colon)))] = trim(line.substr(colon + 2));
   }
-  const std::size_t attached_offset = pos;
-  auto get = [&](std::initializer_list<const char*> keys) -> const std::string* {
-    for (const char* k : keys) {
-      auto it = fields.find(k);
-      if (it != fields.end()) return &it->second;
-    }
-    return nullptr;
-  };
-  auto require = [&](const char* key) -> const std::string& {
-    const std::string* v = get({key});
-    if (!v) throw Error(path, std::string("NRRD header has no '") + key + "' field");
-    return *v;
-  };
+  h.data_offset = pos;
+  return h;
+}
 
+enum class Encoding { Raw, Gzip, Ascii };
+
+/// What the samples are and how they are stored.
+struct Layout {
+  int dimension = 3;        ///< 3, or 4 with a list axis first
+  int layers = 1;           ///< the size of a 4D file's first (non-spatial) axis, else 1
+  Eigen::Vector3i dims;     ///< the spatial axes
+  Sample sample = Sample::U8;
+  Encoding encoding = Encoding::Raw;
+  bool swap = false;        ///< byte order differs from the host's
+};
+
+Layout parse_layout(const std::string& path, const Header& h) {
+  Layout l;
   long long dimension = 0;
-  if (!parse_int64(require("dimension"), dimension))
-    throw Error(path, "bad NRRD dimension '" + require("dimension") + "'");
-  if (dimension != 3)
+  if (!parse_int64(h.require(path, "dimension"), dimension))
+    throw Error(path, "bad NRRD dimension '" + h.require(path, "dimension") + "'");
+  if (dimension != 3 && dimension != 4)
     throw Error(path, "NRRD dimension is " + std::to_string(dimension) +
-                          "; only 3D scalar volumes are supported");
-  Sample sample;
-  const std::string type_text = to_lower(require("type"));
-  if (!sample_from_nrrd_type(type_text, sample))
-    throw Error(path, "unsupported NRRD type '" + require("type") +
+                          "; only 3D volumes (or 4D lists of them) are supported");
+  if (!sample_from_nrrd_type(to_lower(h.require(path, "type")), l.sample))
+    throw Error(path, "unsupported NRRD type '" + h.require(path, "type") +
                           "' (supported: signed/unsigned 8-64 bit integers, float, double)");
-
-  Eigen::Vector3i dims;
-  {
-    const std::vector<std::string> words = split_words(require("sizes"));
-    bool ok = words.size() == 3;
-    for (std::size_t a = 0; ok && a < 3; ++a) {
-      long long d;
-      ok = parse_int64(words[a], d) && d > 0 && d <= (1 << 30);
-      if (ok) dims[static_cast<int>(a)] = static_cast<int>(d);
-    }
-    if (!ok)
-      throw Error(path,
-                  "bad NRRD sizes '" + require("sizes") + "' (expected 3 positive integers)");
+  const std::vector<std::string> words = split_words(h.require(path, "sizes"));
+  bool ok = words.size() == static_cast<std::size_t>(dimension);
+  std::vector<long long> sizes(words.size());
+  for (std::size_t a = 0; ok && a < words.size(); ++a)
+    ok = parse_int64(words[a], sizes[a]) && sizes[a] > 0 && sizes[a] <= (1 << 30);
+  if (!ok)
+    throw Error(path, "bad NRRD sizes '" + h.require(path, "sizes") + "' (expected " +
+                          std::to_string(dimension) + " positive integers)");
+  l.dimension = static_cast<int>(dimension);
+  const std::size_t first = dimension == 4 ? 1 : 0;
+  if (dimension == 4) {
+    if (sizes[0] > 256) throw Error(path, "NRRD list axis of " + std::to_string(sizes[0]) + " volumes (at most 256)");
+    l.layers = static_cast<int>(sizes[0]);
   }
-  const std::size_t nvox = checked_voxel_count(path, dims, "sizes");
-  const std::size_t nbytes = nvox * sample_size(sample);
+  for (int a = 0; a < 3; ++a) l.dims[a] = static_cast<int>(sizes[first + static_cast<std::size_t>(a)]);
 
-  const std::string encoding = to_lower(require("encoding"));
-  enum class Enc { Raw, Gzip, Ascii } enc;
+  const std::string encoding = to_lower(h.require(path, "encoding"));
   if (encoding == "raw")
-    enc = Enc::Raw;
+    l.encoding = Encoding::Raw;
   else if (encoding == "gzip" || encoding == "gz")
-    enc = Enc::Gzip;
+    l.encoding = Encoding::Gzip;
   else if (encoding == "ascii" || encoding == "text" || encoding == "txt")
-    enc = Enc::Ascii;
+    l.encoding = Encoding::Ascii;
   else
-    throw Error(path, "unsupported NRRD encoding '" + require("encoding") +
+    throw Error(path, "unsupported NRRD encoding '" + h.require(path, "encoding") +
                           "' (supported: raw, gzip, ascii)");
-
-  bool swap = false;
-  if (enc != Enc::Ascii && sample_size(sample) > 1) {
-    const std::string* e = get({"endian"});
+  if (l.encoding != Encoding::Ascii && sample_size(l.sample) > 1) {
+    const std::string* e = h.get({"endian"});
     if (!e) throw Error(path, "NRRD header has no 'endian' field, needed for multi-byte types");
     const std::string endian = to_lower(*e);
     if (endian != "little" && endian != "big")
       throw Error(path, "bad NRRD endian '" + *e + "' (expected little or big)");
-    swap = (endian == "little") != host_is_little_endian();
+    l.swap = (endian == "little") != host_is_little_endian();
   }
+  return l;
+}
 
-  // Geometry.
+/// The world (RAS) of the spatial axes: index -> world.
+Eigen::Matrix4d parse_geometry(const std::string& path, const Header& h, int dimension) {
   Eigen::Matrix3d M = Eigen::Matrix3d::Identity();  // columns: world step of i, j, k
   Eigen::Vector3d origin = Eigen::Vector3d::Zero();
   Eigen::Vector3d flip(1, 1, 1);
-  const std::string* space = get({"space"});
-  const std::string* space_dim = get({"space dimension"});
+  const std::string* space = h.get({"space"});
+  const std::string* space_dim = h.get({"space dimension"});
   if (space) {
     const std::string s = to_lower(*space);
     if (s == "right-anterior-superior" || s == "ras" || s == "scanner-xyz") {
@@ -223,24 +246,27 @@ Volume read_nrrd(const std::string& path) {
     if (!parse_int64(*space_dim, sd) || sd != 3)
       throw Error(path, "NRRD space dimension is '" + *space_dim + "'; only 3 is supported");
   }
-  if (const std::string* sdir = get({"space directions"})) {
+  const std::size_t first = dimension == 4 ? 1 : 0;
+  if (const std::string* sdir = h.get({"space directions"})) {
     if (!space && !space_dim)
       throw Error(path, "NRRD 'space directions' without a 'space' or 'space dimension' field");
     std::vector<Eigen::Vector3d> dirs;
-    if (!parse_vectors(*sdir, dirs) || dirs.size() != 3)
+    if (!parse_vectors(*sdir, dirs) || dirs.size() != static_cast<std::size_t>(dimension))
       throw Error(path, "bad NRRD space directions '" + sdir->substr(0, 120) + "'");
+    if (dimension == 4 && dirs[0].allFinite())
+      throw Error(path, "4D NRRD: the first axis has a space direction; only a non-spatial first axis (none) is supported");
     for (int a = 0; a < 3; ++a) {
-      if (!dirs[static_cast<std::size_t>(a)].allFinite())
-        throw Error(path, "NRRD space direction of axis " + std::to_string(a) +
-                              " is 'none'; all three axes must be spatial");
-      M.col(a) = dirs[static_cast<std::size_t>(a)];
+      if (!dirs[first + static_cast<std::size_t>(a)].allFinite())
+        throw Error(path, "NRRD space direction of axis " + std::to_string(first + static_cast<std::size_t>(a)) +
+                              " is 'none'; the three volume axes must be spatial");
+      M.col(a) = dirs[first + static_cast<std::size_t>(a)];
     }
-  } else if (const std::string* sp = get({"spacings"})) {
+  } else if (const std::string* sp = h.get({"spacings"})) {
     const std::vector<std::string> words = split_words(*sp);
-    if (words.size() != 3) throw Error(path, "bad NRRD spacings '" + *sp + "'");
+    if (words.size() != static_cast<std::size_t>(dimension)) throw Error(path, "bad NRRD spacings '" + *sp + "'");
     for (int a = 0; a < 3; ++a) {
       double d;
-      const std::string& w = words[static_cast<std::size_t>(a)];
+      const std::string& w = words[first + static_cast<std::size_t>(a)];
       if (to_lower(w) == "nan")
         d = 1;
       else if (!parse_double(w, d) || d == 0)
@@ -248,92 +274,157 @@ Volume read_nrrd(const std::string& path) {
       M(a, a) = d;
     }
   }
-  if (const std::string* so = get({"space origin"})) {
+  if (const std::string* so = h.get({"space origin"})) {
     std::vector<Eigen::Vector3d> o;
     if (!parse_vectors(*so, o) || o.size() != 1 || !o[0].allFinite())
       throw Error(path, "bad NRRD space origin '" + so->substr(0, 120) + "'");
     origin = o[0];
   }
-
-  // Data source.
-  std::string detached;
-  const std::string* source = &bytes;
-  std::string data_path = path;
-  std::size_t begin = attached_offset;
-  if (const std::string* df = get({"data file", "datafile"})) {
-    const std::vector<std::string> words = split_words(*df);
-    if (words.empty() || to_lower(words[0]) == "list" || df->find('%') != std::string::npos)
-      throw Error(path, "NRRD 'data file: " + *df +
-                            "': only a single detached data file is supported");
-    fs::path p(*df);
-    data_path = (p.is_absolute() ? p : fs::path(path).parent_path() / p).string();
-    std::error_code ec;
-    if (!fs::exists(data_path, ec))
-      throw Error(path, "the NRRD data file '" + *df + "' does not exist");
-    detached = read_binary_file(data_path);
-    source = &detached;
-    begin = 0;
-  } else if (!ended) {
-    throw Error(path, extension(path) == ".nhdr"
-                          ? "detached NRRD header has no 'data file' field"
-                          : "no data: the NRRD header does not end with an empty line");
-  }
-
-  if (const std::string* ls = get({"line skip", "lineskip"})) {
-    long long n;
-    if (!parse_int64(*ls, n) || n < 0) throw Error(path, "bad NRRD line skip '" + *ls + "'");
-    for (long long i = 0; i < n; ++i) {
-      const auto nl = source->find('\n', begin);
-      if (nl == std::string::npos)
-        throw Error(data_path, "truncated: fewer lines than 'line skip' asks to skip");
-      begin = nl + 1;
-    }
-  }
-  long long byte_skip = 0;
-  if (const std::string* bs = get({"byte skip", "byteskip"})) {
-    if (!parse_int64(*bs, byte_skip) || byte_skip < -1)
-      throw Error(path, "bad NRRD byte skip '" + *bs + "'");
-    if (byte_skip == -1 && enc != Enc::Raw)
-      throw Error(path, "NRRD 'byte skip: -1' is only allowed with raw encoding");
-  }
-
-  Volume v;
-  v.dims = dims;
-  const std::size_t available = source->size() - std::min(begin, source->size());
-  const unsigned char* data = reinterpret_cast<const unsigned char*>(source->data()) +
-                              std::min(begin, source->size());
-  if (enc == Enc::Raw) {
-    std::size_t skip = 0;
-    if (byte_skip == -1)
-      skip = available >= nbytes ? available - nbytes : 0;
-    else
-      skip = static_cast<std::size_t>(byte_skip);
-    if (skip > available || available - skip < nbytes)
-      throw Error(data_path, "truncated voxel data: " +
-                                 std::to_string(skip > available ? 0 : available - skip) +
-                                 " bytes, sizes and type need " + std::to_string(nbytes));
-    decode_samples(data + skip, nvox, sample, swap, v.data);
-  } else if (enc == Enc::Gzip) {
-    const std::size_t skip = static_cast<std::size_t>(byte_skip);  // applies after inflating
-    if (nbytes + skip > max_inflated_size(available))
-      throw Error(data_path, "truncated: sizes need " + std::to_string(nbytes) +
-                                 " bytes, more than " + std::to_string(available) +
-                                 " compressed bytes can hold");
-    const std::string raw =
-        inflate_exact(data_path, "gzip voxel data", data, available, nbytes + skip);
-    decode_samples(reinterpret_cast<const unsigned char*>(raw.data()) + skip, nvox, sample, swap,
-                   v.data);
-  } else {
-    parse_ascii_samples(data_path, reinterpret_cast<const char*>(data),
-                        reinterpret_cast<const char*>(data) + available, nvox, v.data);
-  }
-  v.kind = kind_for(sample);
-
   Eigen::Matrix4d A = Eigen::Matrix4d::Identity();
   A.topLeftCorner<3, 3>() = flip.asDiagonal() * M;
   A.topRightCorner<3, 1>() = flip.asDiagonal() * origin;
-  v.set_index_to_world(A, path + " (space directions)");
-  return v;
+  return A;
+}
+
+/// The bytes that hold the samples (the file's own after its header, or the detached data
+/// file's) and where they start, after any line skip.
+struct Source {
+  std::string detached;
+  const std::string* bytes = nullptr;
+  std::string path;
+  std::size_t begin = 0;
+};
+
+void locate_data(const std::string& path, const std::string& bytes, const Header& h, Source& src) {
+  src.bytes = &bytes;
+  src.path = path;
+  src.begin = h.data_offset;
+  if (const std::string* df = h.get({"data file", "datafile"})) {
+    const std::vector<std::string> words = split_words(*df);
+    if (words.empty() || to_lower(words[0]) == "list" || df->find('%') != std::string::npos)
+      throw Error(path, "NRRD 'data file: " + *df + "': only a single detached data file is supported");
+    fs::path p(*df);
+    src.path = (p.is_absolute() ? p : fs::path(path).parent_path() / p).string();
+    std::error_code ec;
+    if (!fs::exists(src.path, ec)) throw Error(path, "the NRRD data file '" + *df + "' does not exist");
+    src.detached = read_binary_file(src.path);
+    src.bytes = &src.detached;
+    src.begin = 0;
+  } else if (!h.ended) {
+    throw Error(path, extension(path) == ".nhdr" ? "detached NRRD header has no 'data file' field"
+                                                 : "no data: the NRRD header does not end with an empty line");
+  }
+  if (const std::string* ls = h.get({"line skip", "lineskip"})) {
+    long long n;
+    if (!parse_int64(*ls, n) || n < 0) throw Error(path, "bad NRRD line skip '" + *ls + "'");
+    for (long long i = 0; i < n; ++i) {
+      const auto nl = src.bytes->find('\n', src.begin);
+      if (nl == std::string::npos) throw Error(src.path, "truncated: fewer lines than 'line skip' asks to skip");
+      src.begin = nl + 1;
+    }
+  }
+}
+
+/// Every sample of the file (layers fastest, then x, y, z), decoded to float.
+std::vector<float> read_samples(const std::string& path, const Header& h, const Layout& l, const Source& src) {
+  long long byte_skip = 0;
+  if (const std::string* bs = h.get({"byte skip", "byteskip"})) {
+    if (!parse_int64(*bs, byte_skip) || byte_skip < -1) throw Error(path, "bad NRRD byte skip '" + *bs + "'");
+    if (byte_skip == -1 && l.encoding != Encoding::Raw)
+      throw Error(path, "NRRD 'byte skip: -1' is only allowed with raw encoding");
+  }
+  const std::size_t nvox = checked_voxel_count(path, l.dims, "sizes");
+  if (nvox * static_cast<std::size_t>(l.layers) > kMaxVoxels)
+    throw Error(path, "sizes: " + std::to_string(l.layers) + " volumes of " + std::to_string(nvox) +
+                          " voxels are more than the 2^31 supported");
+  const std::size_t n = nvox * static_cast<std::size_t>(l.layers);
+  const std::size_t nbytes = n * sample_size(l.sample);
+  const std::size_t available = src.bytes->size() - std::min(src.begin, src.bytes->size());
+  const unsigned char* data =
+      reinterpret_cast<const unsigned char*>(src.bytes->data()) + std::min(src.begin, src.bytes->size());
+  std::vector<float> out;
+  if (l.encoding == Encoding::Raw) {
+    const std::size_t skip = byte_skip == -1 ? (available >= nbytes ? available - nbytes : 0)
+                                             : static_cast<std::size_t>(byte_skip);
+    if (skip > available || available - skip < nbytes)
+      throw Error(src.path, "truncated voxel data: " + std::to_string(skip > available ? 0 : available - skip) +
+                                " bytes, sizes and type need " + std::to_string(nbytes));
+    decode_samples(data + skip, n, l.sample, l.swap, out);
+  } else if (l.encoding == Encoding::Gzip) {
+    const std::size_t skip = static_cast<std::size_t>(byte_skip);  // applies after inflating
+    if (nbytes + skip > max_inflated_size(available))
+      throw Error(src.path, "truncated: sizes need " + std::to_string(nbytes) + " bytes, more than " +
+                                std::to_string(available) + " compressed bytes can hold");
+    const std::string raw = inflate_exact(src.path, "gzip voxel data", data, available, nbytes + skip);
+    decode_samples(reinterpret_cast<const unsigned char*>(raw.data()) + skip, n, l.sample, l.swap, out);
+  } else {
+    parse_ascii_samples(src.path, reinterpret_cast<const char*>(data),
+                        reinterpret_cast<const char*>(data) + available, n, out);
+  }
+  return out;
+}
+
+/// NRRD's name of a type: the sized integer names, "float" and "double".
+const char* nrrd_type(Sample s) {
+  return s == Sample::F32 ? "float" : s == Sample::F64 ? "double" : sample_name(s);
+}
+
+}  // namespace
+
+NrrdLayers read_nrrd_layers(const std::string& path) {
+  const std::string bytes = read_binary_file(path);
+  const Header h = parse_header(path, bytes);
+  const Layout l = parse_layout(path, h);
+  const Eigen::Matrix4d A = parse_geometry(path, h, l.dimension);
+  Source src;
+  locate_data(path, bytes, h, src);
+  const std::vector<float> all = read_samples(path, h, l, src);
+  NrrdLayers out;
+  out.key_values = h.key_values;
+  const std::size_t nvox = all.size() / static_cast<std::size_t>(l.layers);
+  for (int k = 0; k < l.layers; ++k) {
+    Volume v;
+    v.dims = l.dims;
+    v.kind = kind_for(l.sample);
+    v.set_index_to_world(A, path + " (space directions)");
+    v.data.resize(nvox);
+    for (std::size_t i = 0; i < nvox; ++i) v.data[i] = all[i * static_cast<std::size_t>(l.layers) + static_cast<std::size_t>(k)];
+    out.layers.push_back(std::move(v));
+  }
+  return out;
+}
+
+Volume read_nrrd(const std::string& path) {
+  NrrdLayers n = read_nrrd_layers(path);
+  if (n.layers.size() != 1)
+    throw Error(path, "a 4D NRRD of " + std::to_string(n.layers.size()) +
+                          " volumes, where one volume is expected (a segmentation with overlapping segments: "
+                          "give it as seeds, as a .seg.nrrd)");
+  return std::move(n.layers[0]);
+}
+
+void write_nrrd(const std::string& path, const Volume& volume) {
+  const Sample sample = storage_sample(path, volume);
+  // LPS, as 3D Slicer and ITK write NRRD: flip x and y of the RAS index -> world map.
+  Eigen::Matrix4d A = volume.index_to_world();
+  A.row(0) *= -1;
+  A.row(1) *= -1;
+  auto vec = [](const Eigen::Vector3d& x) {
+    return "(" + format_double(x[0]) + "," + format_double(x[1]) + "," + format_double(x[2]) + ")";
+  };
+  std::string header = "NRRD0004\n# Complete NRRD file format specification at:\n"
+                       "# http://teem.sourceforge.net/nrrd/format.html\n";
+  header += std::string("type: ") + nrrd_type(sample) + "\ndimension: 3\nspace: left-posterior-superior\n";
+  header += "sizes: " + std::to_string(volume.dims.x()) + " " + std::to_string(volume.dims.y()) + " " +
+            std::to_string(volume.dims.z()) + "\n";
+  header += "space directions: " + vec(A.block<3, 1>(0, 0)) + " " + vec(A.block<3, 1>(0, 1)) + " " +
+            vec(A.block<3, 1>(0, 2)) + "\n";
+  header += "kinds: domain domain domain\n";
+  header += std::string("endian: ") + (host_is_little_endian() ? "little" : "big") + "\n";
+  header += "encoding: gzip\nspace origin: " + vec(A.block<3, 1>(0, 3)) + "\n\n";
+  StagedFile out(path);
+  write_bytes(out.temp(), header + deflate_zlib(path, encode_samples(volume, sample), true), path);
+  out.commit();
 }
 
 }  // namespace hand::io::detail

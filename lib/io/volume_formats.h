@@ -5,6 +5,7 @@
 #include <Eigen/Core>
 #include <cstddef>
 #include <cstdint>
+#include <map>
 #include <string>
 #include <vector>
 
@@ -21,6 +22,14 @@ void write_metaimage(const std::string& path, const Volume& volume);
 Volume read_vti(const std::string& path);
 void write_vti(const std::string& path, const Volume& volume);
 Volume read_nrrd(const std::string& path);
+/// A NRRD file's volumes (one, or a 4D file's list along its first axis) and its key/value
+/// pairs ("key:=value" lines).
+struct NrrdLayers {
+  std::vector<Volume> layers;
+  std::map<std::string, std::string> key_values;
+};
+NrrdLayers read_nrrd_layers(const std::string& path);
+void write_nrrd(const std::string& path, const Volume& volume);
 Volume read_stack(const std::string& path, const VolumeReadOptions& options);
 
 // ---- sample types ----
@@ -67,8 +76,8 @@ void check_writable(const std::string& path, const Volume& volume);
 /// corrupt or holds fewer bytes.
 std::string inflate_exact(const std::string& path, const std::string& what,
                           const unsigned char* data, std::size_t size, std::size_t expected);
-/// zlib-format (RFC 1950) compression of `data`.
-std::string deflate_zlib(const std::string& path, const std::string& data);
+/// zlib-format (RFC 1950) compression of `data`, or gzip format (RFC 1952) when `gzip`.
+std::string deflate_zlib(const std::string& path, const std::string& data, bool gzip = false);
 
 /// Parses `count` whitespace- (or comma-) separated numbers of an ASCII data section into
 /// `out`; throws hand::Error(path, ...) when fewer are present or a token is not a number.

@@ -44,12 +44,13 @@ Volume read_volume(const std::string& path, const VolumeReadOptions& options) {
 
 void write_volume(const std::string& path, const Volume& volume) {
   const std::string ext = extension(path);
-  if (ext != ".nii" && ext != ".nii.gz" && ext != ".mha" && ext != ".mhd" && ext != ".vti")
+  if (ext != ".nii" && ext != ".nii.gz" && ext != ".mha" && ext != ".mhd" && ext != ".vti" && ext != ".nrrd")
     throw Error(path, "cannot write volumes as '" + ext +
-                          "' (expected .nii, .nii.gz, .mha, .mhd or .vti)");
+                          "' (expected .nii, .nii.gz, .mha, .mhd, .vti or .nrrd)");
   detail::check_writable(path, volume);
   if (ext == ".nii" || ext == ".nii.gz") return detail::write_nifti(path, volume);
   if (ext == ".mha" || ext == ".mhd") return detail::write_metaimage(path, volume);
+  if (ext == ".nrrd") return detail::write_nrrd(path, volume);
   return detail::write_vti(path, volume);
 }
 
@@ -269,10 +270,12 @@ std::string inflate_exact(const std::string& path, const std::string& what,
   return out;
 }
 
-std::string deflate_zlib(const std::string& path, const std::string& data) {
+std::string deflate_zlib(const std::string& path, const std::string& data, bool gzip) {
   z_stream zs;
   std::memset(&zs, 0, sizeof(zs));
-  if (deflateInit(&zs, Z_DEFAULT_COMPRESSION) != Z_OK) throw Error(path, "cannot start zlib");
+  // windowBits 15, +16 for a gzip header and trailer instead of zlib's.
+  if (deflateInit2(&zs, Z_DEFAULT_COMPRESSION, Z_DEFLATED, gzip ? 15 + 16 : 15, 8, Z_DEFAULT_STRATEGY) != Z_OK)
+    throw Error(path, "cannot start zlib");
   std::string out;
   constexpr std::size_t kChunk = std::size_t(1) << 30;
   std::size_t in_pos = 0;

@@ -1,6 +1,7 @@
 #pragma once
 #include <Eigen/Core>
 #include <string>
+#include <vector>
 
 #include "hand/io/volume.h"
 
@@ -34,11 +35,32 @@ struct VolumeReadOptions {
 Volume read_volume(const std::string& path, const VolumeReadOptions& options = {});
 
 /// Writes .nii/.nii.gz (sform and qform both set to the same affine, codes "scanner"),
-/// .mha/.mhd or .vti, through a staged temporary file. Labels are written as the smallest
+/// .mha/.mhd, .vti or .nrrd (gzip, LPS space directions and origin, as 3D Slicer writes),
+/// through a staged temporary file. Labels are written as the smallest
 /// integer type that holds them, intensities as float32. Throws hand::Error.
 void write_volume(const std::string& path, const Volume& volume);
 
 /// True when the path's extension is one read_volume understands (folders not included).
 bool is_volume_path(const std::string& path);
+
+/// A 3D Slicer segmentation file (.seg.nrrd): its label layers (a 3D file's one volume, or a
+/// 4D file's list of them: segments that overlap lie in different layers) and its segments
+/// as Slicer names them (the SegmentN_ID, _Name, _Layer and _LabelValue key/value pairs).
+struct SlicerSegmentation {
+  struct Segment {
+    std::string id, name;  ///< SegmentN_ID (e.g. "Segment_1"), SegmentN_Name (e.g. "mc1")
+    int layer = 0;         ///< index into layers
+    int label = 1;         ///< its voxels' value in that layer
+  };
+  std::vector<Volume> layers;
+  std::vector<Segment> segments;
+};
+
+/// True when the path ends in .seg.nrrd (any case).
+bool is_slicer_segmentation_path(const std::string& path);
+/// Reads a .seg.nrrd. Files of Slicer before 4.11, without _Layer and _LabelValue, hold one
+/// segment per layer with the value 1. Throws hand::Error naming the file: not NRRD, no
+/// segments, a segment's layer out of range, a label that is not a positive integer.
+SlicerSegmentation read_slicer_segmentation(const std::string& path);
 
 }  // namespace hand::io

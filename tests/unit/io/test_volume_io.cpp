@@ -158,7 +158,7 @@ void expect_quiet_read_errors(const test::TempDir& dir, const std::pair<const ch
   }
 }
 
-const char* const kWritable[] = {".nii", ".nii.gz", ".mha", ".mhd", ".vti"};
+const char* const kWritable[] = {".nii", ".nii.gz", ".mha", ".mhd", ".vti", ".nrrd"};
 
 // ---- NIfTI-1 header written by hand, fields at their offsets in the standard ----
 
@@ -657,6 +657,59 @@ TEST(NrrdIo, SpacingsWithoutSpaceAndBigEndian) {
   EXPECT_LT((v.world(1, 1, 1) - Eigen::Vector3d(0.5, 2, 3)).norm(), 1e-12);
 }
 
+TEST(NrrdIo, WriterStoresGzipLpsAsSlicerDoes) {
+  test::TempDir dir;
+  const Volume v = random_labels(30);
+  io::write_volume(dir / "w.nrrd", v);
+  const std::string bytes = test::read_bytes(dir / "w.nrrd");
+  const std::size_t end = bytes.find("\n\n");
+  ASSERT_NE(end, std::string::npos);
+  const std::string header = bytes.substr(0, end);
+  EXPECT_NE(header.find("space: left-posterior-superior"), std::string::npos) << header;
+  EXPECT_NE(header.find("encoding: gzip"), std::string::npos) << header;
+  EXPECT_NE(header.find("type: uint8"), std::string::npos) << header;
+  // gzip's magic, not zlib's: teem and ITK read "encoding: gzip" with gzread.
+  EXPECT_EQ(static_cast<unsigned char>(bytes[end + 2]), 0x1f);
+  EXPECT_EQ(static_cast<unsigned char>(bytes[end + 3]), 0x8b);
+  // The origin in the file is LPS: voxel 0's RAS position with x and y negated.
+  const Eigen::Vector3d o = v.world(0, 0, 0);
+  const std::size_t at = header.find("space origin: (");
+  ASSERT_NE(at, std::string::npos) << header;
+  double x, y, z;
+  ASSERT_EQ(std::sscanf(header.c_str() + at, "space origin: (%lf,%lf,%lf)", &x, &y, &z), 3) << header;
+  EXPECT_LT((Eigen::Vector3d(-x, -y, z) - o).norm(), 1e-9) << header;
+}
+
+TEST(NrrdIo, FourDimensionalListIsReadAsLayers) {
+  test::TempDir dir;
+  std::vector<unsigned char> values(2 * 8);
+  for (std::size_t i = 0; i < 8; ++i) values[2 * i] = static_cast<unsigned char>(i), values[2 * i + 1] = static_cast<unsigned char>(100 + i);
+  const std::string head = "NRRD0004\ntype: uint8\ndimension: 4\nspace: left-posterior-superior\nsizes: 2 2 2 2\n"
+                           "space directions: none (0.5,0,0) (0,0.5,0) (0,0,2)\nkinds: list domain domain domain\n"
+                           "encoding: raw\nspace origin: (1,2,3)\nSegment0_Name:=mc1\n\n";
+  test::write_bytes(dir / "l.seg.nrrd", head + std::string(values.begin(), values.end()));
+  try {
+    io::read_volume(dir / "l.seg.nrrd");
+    ADD_FAILURE() << "a 4D NRRD read as one volume";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("4D NRRD of 2 volumes"), std::string::npos) << e.what();
+  }
+  const io::SlicerSegmentation s = io::read_slicer_segmentation(dir / "l.seg.nrrd");
+  ASSERT_EQ(s.layers.size(), 2u);
+  for (std::size_t i = 0; i < 8; ++i) {
+    EXPECT_EQ(s.layers[0].data[i], static_cast<float>(i));
+    EXPECT_EQ(s.layers[1].data[i], static_cast<float>(100 + i));
+  }
+  EXPECT_LT((s.layers[1].world(1, 1, 1) - Eigen::Vector3d(-1.5, -2.5, 5)).norm(), 1e-12);
+  ASSERT_EQ(s.segments.size(), 1u);
+  EXPECT_EQ(s.segments[0].name, "mc1");
+  // A 4D file whose first axis is spatial is not a list of volumes.
+  std::string spatial = head;
+  spatial.replace(spatial.find("none"), 4, "(1,0,0)");
+  test::write_bytes(dir / "s.nrrd", spatial + std::string(values.begin(), values.end()));
+  EXPECT_THROW(io::read_slicer_segmentation(dir / "s.nrrd"), Error);
+}
+
 // ============================== slice stacks ==============================
 
 namespace {
@@ -885,7 +938,7 @@ TEST(VolumeIoErrors, UnwritableLocationLeavesNoTempFiles) {
     EXPECT_FALSE(contains(e, "NO ERROR")) << ext;
   }
   EXPECT_TRUE(test::folder_has_no_temp_files(dir.path().string()));
-  EXPECT_TRUE(contains(error_of([&] { io::write_volume(dir / "x.nrrd", v); }), "cannot write"));
+  EXPECT_TRUE(contains(error_of([&] { io::write_volume(dir / "x.nhdr", v); }), "cannot write"));
   Volume empty;
   EXPECT_TRUE(contains(error_of([&] { io::write_volume(dir / "e.nii", empty); }), "empty"));
   EXPECT_FALSE(fs::exists(dir / "e.nii"));
