@@ -180,33 +180,41 @@ $(foreach a,$(ANIM),$(eval $(call sim_rules,$(call anim_file,$(a)),$(call anim_n
 
 # ---- Pictures (hview, when it is built) -------------------------------------------------------
 
-# One hview run per stage into pictures/STAGE/ (sim: pictures/sim-NAME/), tracked by its summary.
-# Without hview in BIN the target says so and succeeds, with no pictures.
+# One hview run per stage (sim: per animation) into pictures/, each tracked by its summary, then
+# the contact sheet of them all. The stages' picture names do not overlap (seg-*, bones-*, reg-*,
+# rig*, tet*, sim-NAME-*), so the runs share the folder in parallel. Without hview in BIN the
+# target says so and succeeds, with no pictures.
 HVIEW := $(wildcard $(BIN)/hview)
+PICS := $(S)/pictures
 ifneq ($(HVIEW),)
-PICTURES := $(foreach s,seg bones reg rig tet,$(SUM)/hview-$(s).json) $(ANIM_NAMES:%=$(SUM)/hview-sim-%.json)
+PICTURES := $(foreach s,seg bones reg rig tet,$(SUM)/hview-$(s).json) $(ANIM_NAMES:%=$(SUM)/hview-sim-%.json) \
+  $(SUM)/hview-sheet.json
 pictures: $(PICTURES)
 $(SUM)/hview-seg.json: $(LABELS) $(FULL)
 $(SUM)/hview-bones.json: $(BONES)
 $(SUM)/hview-reg.json: $(TRANSFORMS)
 $(SUM)/hview-rig.json: $(RIG)
 $(SUM)/hview-tet.json: $(TET)
-$(foreach s,seg bones reg rig tet,$(SUM)/hview-$(s).json): $(SUM)/hview-%.json:
-	$(HVIEW) --subject $(S) --stage $* --out $(S)/pictures/$* $(FLAGS) $(HVIEW_FLAGS) --summary $@
-$(ANIM_NAMES:%=$(SUM)/hview-sim-%.json): $(SUM)/hview-sim-%.json: $(S)/sim/%/frames.csv
-	$(HVIEW) --subject $(S) --stage sim --anim $* --out $(S)/pictures/sim-$* $(FLAGS) $(HVIEW_FLAGS) --summary $@
+$(foreach s,seg bones reg rig tet,$(SUM)/hview-$(s).json): $(SUM)/hview-%.json: | $(SUM)
+	$(HVIEW) --subject $(S) --stage $* --out $(PICS) $(FLAGS) $(HVIEW_FLAGS) --summary $@
+$(ANIM_NAMES:%=$(SUM)/hview-sim-%.json): $(SUM)/hview-sim-%.json: $(S)/sim/%/frames.csv $(S)/skinning/%/frames.csv | $(SUM)
+	$(HVIEW) --subject $(S) --stage sim --anim $* --out $(PICS) $(FLAGS) $(HVIEW_FLAGS) --summary $@
+$(SUM)/hview-sheet.json: $(filter-out $(SUM)/hview-sheet.json,$(PICTURES))
+	$(HVIEW) --subject $(S) --stage sheet --out $(PICS) $(FLAGS) $(HVIEW_FLAGS) --summary $@
 else
+PICTURES :=
 pictures:
 	$(info pictures: hview is not built ($(BIN)/hview): no pictures)
 endif
 
 # ---- What the Slurm jobs and the checks use ---------------------------------------------------
 
-# The stage outputs that must exist when the pipeline is done, and for each ANIM, a frames.csv
-# row and a mesh for every frame in sim/NAME/ and skinning/NAME/.
+# The stage outputs that must exist when the pipeline is done (the pictures' summaries too, when
+# hview is built and not left out with HVIEW=), and for each ANIM, a frames.csv row and a mesh
+# for every frame in sim/NAME/ and skinning/NAME/.
 EXPECTED := $(LABELS) $(FULL) $(POSES:%=$(S)/bones/%/cancellous) $(S)/bones/p00/full \
   $(TRANSFORMS) $(POSES:%=$(S)/reg/%) $(RIG) $(S)/rig/report.csv $(S)/rig/angles.csv \
-  $(S)/tet/hand.vtu $(S)/tet/constraints.json $(TET) $(SIM)
+  $(S)/tet/hand.vtu $(S)/tet/constraints.json $(TET) $(SIM) $(PICTURES)
 MESH_DIRS := $(POSES:%=$(S)/bones/%/cancellous) $(S)/bones/p00/full $(POSES:%=$(S)/reg/%)
 # $(1) a frames.csv, $(2) the number of frames it must list: counts those with a NAME.obj beside it.
 check_frames = [ ! -f $(1) ] || [ "$$(awk -F, 'NR == 1 {for (i = 1; i <= NF; i++) if ($$i == "name") k = i; next} \

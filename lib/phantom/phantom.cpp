@@ -1,6 +1,7 @@
 #include "hand/phantom/phantom.h"
 
 #include <tbb/parallel_for.h>
+#include <tbb/task_group.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -213,20 +214,31 @@ json make_phantom(const std::string& dir, const rig::Skeleton& skeleton, const P
     PoseImages img = rasterise(scene, grid, labels, ro);
     SeedStats ss;
     Volume seeds = make_seeds(scene, img, labels, ro.seed ^ 0xabcdefull, &ss);
-    io::write_volume(subject::mri(stage, name).string(), img.mri);
-    io::write_volume(subject::seeds(stage, name).string(), seeds);
-    io::write_volume(subject::truth_labels(stage, name, subject::Mode::Cancellous).string(), img.cancellous);
-    io::write_volume(subject::truth_labels(stage, name, subject::Mode::Full).string(), img.full);
-    io::write_volume(subject::truth_tissue(stage, name).string(), img.tissue);
-    if (o.pictures) io::write_image(subject::mri_picture(stage, name).string(), mid_slices(img.mri, img.full));
-    for (int b = 0; b < nb; ++b) {
-      io::write_mesh(subject::bone_mesh(subject::truth_bone_meshes(stage, name, subject::Mode::Full), A.bones[b].name).string(),
-                     transformed(full_mesh[b], pose_T[p][b]));
-      io::write_mesh(subject::bone_mesh(subject::truth_bone_meshes(stage, name, subject::Mode::Cancellous), A.bones[b].name).string(),
-                     transformed(canc_mesh[b], pose_T[p][b]));
-    }
-    TriMesh skin = mesh_skin(scene, o.truth_skin_facet_mm);
-    io::write_mesh(subject::truth_skin(stage, name).string(), skin.V, skin.F);
+    // Each file is compressed or meshed on one thread: the pose's files in parallel (the
+    // scan's gzip alone took about a third of a pose at 0.5 mm).
+    TriMesh skin;
+    tbb::task_group files;
+    files.run([&] { io::write_volume(subject::mri(stage, name).string(), img.mri); });
+    files.run([&] {
+      io::write_volume(subject::seeds(stage, name).string(), seeds);
+      io::write_volume(subject::truth_labels(stage, name, subject::Mode::Cancellous).string(), img.cancellous);
+      io::write_volume(subject::truth_labels(stage, name, subject::Mode::Full).string(), img.full);
+      io::write_volume(subject::truth_tissue(stage, name).string(), img.tissue);
+    });
+    files.run([&] {
+      if (o.pictures) io::write_image(subject::mri_picture(stage, name).string(), mid_slices(img.mri, img.full));
+      for (int b = 0; b < nb; ++b) {
+        io::write_mesh(subject::bone_mesh(subject::truth_bone_meshes(stage, name, subject::Mode::Full), A.bones[b].name).string(),
+                       transformed(full_mesh[b], pose_T[p][b]));
+        io::write_mesh(subject::bone_mesh(subject::truth_bone_meshes(stage, name, subject::Mode::Cancellous), A.bones[b].name).string(),
+                       transformed(canc_mesh[b], pose_T[p][b]));
+      }
+    });
+    files.run([&] {
+      skin = mesh_skin(scene, o.truth_skin_facet_mm);
+      io::write_mesh(subject::truth_skin(stage, name).string(), skin.V, skin.F);
+    });
+    files.wait();
     per_pose.push_back({{"pose", name},
                         {"description", poses[p].description},
                         {"dims", {grid.dims.x(), grid.dims.y(), grid.dims.z()}},
@@ -253,6 +265,7 @@ json make_phantom(const std::string& dir, const rig::Skeleton& skeleton, const P
                  {"bias", o.bias},
                  {"seed", o.seed},
                  {"oblique_deg", o.oblique_deg},
+                 {"spread_deg", o.spread_deg},
                  {"poses", o.poses},
                  {"supersample", o.supersample},
                  {"bone_facet_mm", o.bone_facet_mm},

@@ -5,6 +5,7 @@
 
 #include "hand/core/error.h"
 #include "hand/core/format.h"
+#include "hand/io/csv.h"
 #include "hand/io/mesh_io.h"
 #include "hand/rig/anim.h"
 #include "hand/subject/subject.h"
@@ -23,19 +24,44 @@ namespace {
 struct Sequence {
   std::string tool;                  ///< "FEM (hsim)" or "skinning (hskin)"
   std::string name;                  ///< sim-NAME or skinning-NAME
-  std::vector<std::string> frames;   ///< fNNNN.obj, sorted
+  std::vector<std::string> frames;   ///< the frame meshes in frame order
+  std::vector<long> numbers;         ///< each one's frame: its row of the animation
 };
 
-std::vector<std::string> frame_files(const Path& folder) {
-  std::vector<std::string> out;
+// The frames' meshes in frame order with their frame numbers: those frames.csv lists (its
+// `frame` and `name` columns: NAME.obj is fNNNN, or the pose of a poses CSV such as p02), else
+// every fNNNN.obj of the folder, numbered by its name.
+Sequence frame_files(const std::string& tool, const std::string& name, const Path& folder) {
+  Sequence s{tool, name, {}, {}};
   std::error_code ec;
-  if (!fs::is_directory(folder, ec)) return out;
+  if (!fs::is_directory(folder, ec)) return s;
+  const Path listed = folder / "frames.csv";
+  if (fs::exists(listed, ec)) {
+    const io::CsvTable t = io::read_csv(listed.string());
+    const auto col = [&](const char* c) { return std::find(t.header.begin(), t.header.end(), c) - t.header.begin(); };
+    const std::size_t f = static_cast<std::size_t>(col("frame")), n = static_cast<std::size_t>(col("name"));
+    if (f < t.header.size() && n < t.header.size()) {
+      for (const auto& row : t.rows) {
+        long frame = 0;
+        if (row.size() <= std::max(f, n) || !fs::exists(folder / (row[n] + ".obj"), ec)) continue;
+        try {
+          frame = std::stol(row[f]);
+        } catch (const std::exception&) {
+          throw Error(listed.string(), "frame '" + row[f] + "' is not a number");
+        }
+        s.frames.push_back((folder / (row[n] + ".obj")).string());
+        s.numbers.push_back(frame);
+      }
+      return s;
+    }
+  }
   for (const auto& e : fs::directory_iterator(folder)) {
     const std::string f = e.path().filename().string();
-    if (e.is_regular_file() && f.size() > 5 && f[0] == 'f' && e.path().extension() == ".obj") out.push_back(e.path().string());
+    if (e.is_regular_file() && f.size() > 5 && f[0] == 'f' && e.path().extension() == ".obj") s.frames.push_back(e.path().string());
   }
-  std::sort(out.begin(), out.end());
-  return out;
+  std::sort(s.frames.begin(), s.frames.end());
+  for (std::size_t i = 0; i < s.frames.size(); ++i) s.numbers.push_back(frame_number(s.frames[i], i));
+  return s;
 }
 
 // The rig's bones at each frame of anim/NAME.csv (nothing when the rig, the animation or the
@@ -75,7 +101,7 @@ void strip(Context& c, const Sequence& s, const Posing& p, const std::string& an
   for (std::size_t i = 0; i < k; ++i) {
     const std::size_t at = k == 1 ? 0 : i * (n - 1) / (k - 1);
     Panel panel;
-    const std::size_t number = static_cast<std::size_t>(frame_number(s.frames[at], at));
+    const std::size_t number = static_cast<std::size_t>(s.numbers[at]);
     pose_into(c, p, number, panel);
     panel.meshes.push_back(skin_item(io::read_mesh(s.frames[at]), "skin", p.ok ? 0.4 : 1.0));
     panel.caption = caption(p, s.frames[at], number);
@@ -126,7 +152,8 @@ void frames(Context& c, const Sequence& s, const Posing& p) {
   RenderOptions r = render_options(c);
   r.view = c.o.view.value_or(View::Palm);
   const auto written = render_frames(s.frames, base, escaped + "/f%04d.png", r,
-                                     [&](std::size_t number, Panel& panel) { pose_into(c, p, number, panel); });
+                                     [&](std::size_t number, Panel& panel) { pose_into(c, p, number, panel); },
+                                     s.numbers);
   c.report.pictures.insert(c.report.pictures.end(), written.begin(), written.end());
 }
 
@@ -137,7 +164,7 @@ std::vector<std::string> animations(const Context& c) {
     std::error_code ec;
     if (fs::is_directory(root, ec))
       for (const auto& e : fs::directory_iterator(root))
-        if (e.is_directory() && !frame_files(e.path()).empty()) names.push_back(e.path().filename().string());
+        if (e.is_directory() && !frame_files("", "", e.path()).frames.empty()) names.push_back(e.path().filename().string());
   }
   std::sort(names.begin(), names.end());
   names.erase(std::unique(names.begin(), names.end()), names.end());
@@ -149,10 +176,10 @@ std::vector<std::string> animations(const Context& c) {
 
 void sim_stage(Context& c) {
   for (const std::string& anim : animations(c)) {
-    const Sequence fem{"FEM (hsim)", "sim-" + anim, frame_files(subject::sim_dir(c.dir, anim))};
-    const Sequence lbs{"skinning (hskin)", "skinning-" + anim, frame_files(subject::skinning_dir(c.dir, anim))};
+    const Sequence fem = frame_files("FEM (hsim)", "sim-" + anim, subject::sim_dir(c.dir, anim));
+    const Sequence lbs = frame_files("skinning (hskin)", "skinning-" + anim, subject::skinning_dir(c.dir, anim));
     if (fem.frames.empty() && lbs.frames.empty())
-      throw Error(subject::sim_dir(c.dir, anim).string(), "no frames fNNNN.obj (run hsim --subject DIR --anim " + anim + ")");
+      throw Error(subject::sim_dir(c.dir, anim).string(), "no frame meshes (fNNNN.obj, or those frames.csv names; run hsim --subject DIR --anim " + anim + ")");
     const Posing p = posing(c, anim);
     for (const Sequence* s : {&fem, &lbs})
       if (!s->frames.empty()) frames(c, *s, p);

@@ -6,14 +6,16 @@
 #   5. per animation, a job array over chunks of frames (hsim --frames A:B --checkpoint, each
 #      chunk into its own folder), then a job that collects the chunks into sim/NAME/ and runs
 #      hskin,
-#   6. a final job (afterany: it runs whatever happened) that checks that every expected output
-#      exists, and fails otherwise.
+#   6. the pictures of every stage and animation and their contact sheet (hview, when it is
+#      built in --bin; --no-pictures leaves them out),
+#   7. a final job (afterany: it runs whatever happened) that checks that every expected output
+#      exists (the pictures included), and fails otherwise.
 # Each job runs `make` on scripts/pipeline.mk for its step, so the commands, options and
 # outputs are those of a Make run, and a resubmission redoes only what is out of date.
 #
 #   scripts/slurm/submit.sh SUBJECT [--partition P] [--account A] [--time T] [--sim-time T]
 #       [--mem M] [--cpus N] [--anim NAME|FILE.csv]... [--chunk N] [--bin DIR]
-#       [--sbatch 'MORE OPTIONS'] [--wait] [--dry-run]
+#       [--no-pictures] [--sbatch 'MORE OPTIONS'] [--wait] [--dry-run]
 #
 # Logs: SUBJECT/slurm/logs/JOBNAME-JOBID[_TASK].out, one per job and array task; the job ids
 # and names: SUBJECT/slurm/jobs.txt. Tool options come from the environment, as for Make
@@ -38,7 +40,7 @@ die() {  # CODE MESSAGE
   exit "$1"
 }
 
-subject="" bin="$here/../../build/bin" chunk=25 wait=0 dry=0
+subject="" bin="$here/../../build/bin" chunk=25 wait=0 dry=0 pictures=1
 anims=() common=() sim_time=() extra=()
 while [ $# -gt 0 ]; do
   case "$1" in
@@ -51,6 +53,7 @@ while [ $# -gt 0 ]; do
     --chunk) [ $# -ge 2 ] || usage; chunk="$2"; shift ;;
     --bin) [ $# -ge 2 ] || usage; bin="$2"; shift ;;
     --sbatch) [ $# -ge 2 ] || usage; read -r -a more <<< "$2"; extra+=("${more[@]}"); shift ;;
+    --no-pictures) pictures=0 ;;
     --wait) wait=1 ;;
     --dry-run) dry=1 ;;
     -h|--help) usage 0 ;;
@@ -136,7 +139,15 @@ for i in "${!anims[@]}"; do
   submit "collect-$name" "afterok:$job" "" -- "ANIM=$a" "CHUNK=$chunk" sim
   after="$after:$job"
 done
-submit check "afterany:$after" "" -- "ANIM=${anims[*]}" check
+views=()  # make's arguments that leave the pictures out of the run and of the check
+if [ "$pictures" = 1 ] && [ -x "$bin/hview" ]; then
+  submit pictures "afterok:$after" "" -- "ANIM=${anims[*]}" pictures
+  after="$after:$job"
+else
+  views=("HVIEW=")
+  [ "$pictures" = 0 ] || echo "submit.sh: $bin/hview: not built, so no pictures job" >&2
+fi
+submit check "afterany:$after" "" -- "ANIM=${anims[*]}" "${views[@]}" check
 check="$job"
 echo "submit.sh: $subject: ${#pose_list[@]} poses (${pose_list[*]})${anims[*]:+, animations ${anims[*]} in chunks of $chunk frames}; final check: job $check; logs in $subject/slurm/logs/"
 [ "$wait" = 1 ] && [ "$dry" = 0 ] || exit 0

@@ -117,4 +117,11 @@ absent "$WORK/tet/tet.png"
 expect 2 "hsim" -- "$BIN/hview" --subject "$J" --stage sim --out "$WORK/sim"
 expect 2 "p07" -- "$BIN/hview" --subject "$J" --stage reg --pose p07 --out "$WORK/p07"
 absent "$WORK/p07/reg-p07.png"
+# Frames named by frames.csv: skinned scanned poses (a poses CSV: the meshes are p00.obj, p02.obj).
+mkdir -p "$J/skinning/scan" "$J/anim"
+{ head -n 1 "$S/truth/angles.csv"; grep -E '^p0[02],' "$S/truth/angles.csv"; } > "$J/anim/scan.csv"
+printf 'frame,name\n0,p00\n1,p02\n' > "$J/skinning/scan/frames.csv"
+cp "$S/truth/skin/p00.obj" "$S/truth/skin/p02.obj" "$J/skinning/scan/"
+expect 0 "3 pictures" -- "$BIN/hview" --subject "$J" --stage sim --anim scan --size 400x250 --out "$WORK/scan"
+for f in skinning-scan/f0000 skinning-scan/f0001 sim-scan-skinning-strip; do picture "$WORK/scan/$f.png" 400 250; done
 finish

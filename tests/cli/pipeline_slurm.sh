@@ -34,12 +34,17 @@ for line in open(sys.argv[1]):
         jobs[name] = line
         assert "--partition=p1" in line and "--kill-on-invalid-dep=yes" in line, line
 print(" ".join(jobs))
-assert list(jobs) == ["mrihand-" + n for n in ("bones", "reg", "rig", "tet", "sim-flex", "collect-flex", "check")]
+assert list(jobs) == ["mrihand-" + n for n in ("bones", "reg", "rig", "tet", "sim-flex", "collect-flex", "pictures", "check")]
 assert "--array=1-2 " in jobs["mrihand-bones"] and "pose-task" in jobs["mrihand-bones"]
 assert "--array=1-2 " in jobs["mrihand-sim-flex"] and "CHUNK=2 sim-chunk" in jobs["mrihand-sim-flex"]
 assert "--dependency=afterok:1001 " in jobs["mrihand-reg"]
-assert "--dependency=afterany:1001:1002:1003:1004:1005:1006 " in jobs["mrihand-check"]
+assert "--dependency=afterok:1001:1002:1003:1004:1005:1006 " in jobs["mrihand-pictures"] and " pictures" in jobs["mrihand-pictures"]
+assert "--dependency=afterany:1001:1002:1003:1004:1005:1006:1007 " in jobs["mrihand-check"]
 PY
+"$SUBMIT" d --bin "$BIN" --anim flex --no-pictures --dry-run > dry-nopic.txt 2>&1
+CHECKS=$((CHECKS + 1))
+! grep -q "mrihand-pictures" dry-nopic.txt && grep -q "mrihand-check.* HVIEW= check" dry-nopic.txt ||
+  { fail "submit.sh --no-pictures: a pictures job, or a check that expects pictures"; cat dry-nopic.txt; }
 absent d/slurm
 for c in slurmctld slurmd sbatch squeue scontrol sinfo; do
   command -v "$c" > /dev/null || skip "$c not found: Slurm is not installed (Debian: slurmctld slurmd slurm-client; scripts/setup.sh installs them)"
@@ -139,7 +144,7 @@ pip_flexion "$T/skeleton.json" "$T/anim/flex.csv" 3 5
 # would leave hrig fit too few poses of some joints.
 export FLAGS=--quiet HSURF_FLAGS="--facet 1.2 --approximation 0.2 --no-self-intersections" \
   HREG_FLAGS="--allow-failures --max-rms 3" HTET_FLAGS="--coarse 5 --crease 2 --bone-size 4 --sweep-step 5" \
-  HSIM_FLAGS="--allow-unconverged --max-iterations 1"
+  HSIM_FLAGS="--allow-unconverged --max-iterations 1" HVIEW_FLAGS="--size 400x250"
 copy_inputs() {  # TO: the subject's inputs only
   mkdir -p "$1" && cp -r "$T/skeleton.json" "$T/mri" "$T/seeds" "$T/skin" "$T/anim" "$1/"
 }
@@ -164,7 +169,7 @@ F="$WORK/failing"
 mkdir -p "$F/mri" "$F/seeds" && cp "$T/skeleton.json" "$F/" && cp -r "$T/skin" "$F/"
 cp "$T/mri/p00.nii.gz" "$T/mri/p01.nii.gz" "$F/mri/" && cp "$T/seeds/p00.nii.gz" "$F/seeds/"
 head -c 200 "$T/seeds/p01.nii.gz" > "$F/seeds/p01.nii.gz"
-expect 3 "the final check did not pass" -- "$SUBMIT" "$F" --bin "$BIN" --time 10:00 --wait
+expect 3 "the final check did not pass" -- "$SUBMIT" "$F" --bin "$BIN" --time 10:00 --no-pictures --wait
 states "$F"
 count "$F.states" mrihand-bones COMPLETED 1
 count "$F.states" mrihand-bones FAILED 1
@@ -185,25 +190,30 @@ copy_inputs "$G"
 expect 0 "the pipeline is complete" -- "$SUBMIT" "$G" --bin "$BIN" --anim flex --chunk 2 --time 10:00 --wait
 states "$G"
 count "$G.states" mrihand-bones COMPLETED 5
-for j in reg rig tet collect-flex check; do count "$G.states" "mrihand-$j" COMPLETED 1; done
+for j in reg rig tet collect-flex pictures check; do count "$G.states" "mrihand-$j" COMPLETED 1; done
 count "$G.states" mrihand-sim-flex COMPLETED 2
 CHECKS=$((CHECKS + 1))
-[ "$(wc -l < "$G.states")" = 12 ] || fail "$G.states: $(wc -l < "$G.states") jobs and tasks, expected 12"
+[ "$(wc -l < "$G.states")" = 13 ] || fail "$G.states: $(wc -l < "$G.states") jobs and tasks, expected 13"
 # Each step started after every job of the step before it ended (ISO times sort as text).
 CHECKS=$((CHECKS + 1))
 python3 - "$G.states" <<'PY' || fail "a job started before the jobs it depends on ended"
 import sys
 jobs = [l.split() for l in open(sys.argv[1])]
-order = ["mrihand-bones", "mrihand-reg", "mrihand-rig", "mrihand-tet", "mrihand-sim-flex", "mrihand-collect-flex"]
+order = ["mrihand-bones", "mrihand-reg", "mrihand-rig", "mrihand-tet", "mrihand-sim-flex", "mrihand-collect-flex", "mrihand-pictures"]
 for a, b in zip(order, order[1:]):
     assert min(j[2] for j in jobs if j[0] == b) >= max(j[3] for j in jobs if j[0] == a), (a, b)
 assert min(j[2] for j in jobs if j[0] == "mrihand-check") >= max(j[3] for j in jobs if j[0] != "mrihand-check")
 PY
 CHECKS=$((CHECKS + 1))
-[ "$(ls "$G/slurm/logs" | wc -l)" = 12 ] || fail "logs: $(ls "$G/slurm/logs" | tr '\n' ' ')"
+[ "$(ls "$G/slurm/logs" | wc -l)" = 13 ] || fail "logs: $(ls "$G/slurm/logs" | tr '\n' ' ')"
 CHECKS=$((CHECKS + 1))
 grep -q "every output of poses p00 p01 p02 p03 p04 and animations flex" "$G"/slurm/logs/mrihand-check-*.out ||
   fail "the final check did not pass: $(cat "$G"/slurm/logs/mrihand-check-*.out)"
+# The pictures job: every stage's pictures, the animation's frames and the contact sheet.
+for f in seg-p00 bones-poses reg-poses rig tet sim-flex-strip sim-flex-vs-skinning contact-sheet sim-flex/f0002; do
+  CHECKS=$((CHECKS + 1))
+  [ -s "$G/pictures/$f.png" ] || fail "the pictures job did not write pictures/$f.png: $(ls "$G/pictures" | tr '\n' ' ')"
+done
 stop_cluster
 
 # ---- The same subject through Make: the same outputs --------------------------------------------------

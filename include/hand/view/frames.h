@@ -22,11 +22,14 @@ std::string frame_output(const std::string& pattern, const std::string& path, st
 
 /// One picture per frame mesh, written to frame_output(pattern, ...): `base`'s panel (its first,
 /// or an empty one) with the frame's mesh as skin (translucent when the panel has bones) and
-/// what `extra(number, panel)` adds (number: frame_number). One camera for all frames (fitted to the first and the last
-/// frame, or options.camera), so that the pictures line up. Returns the files written.
+/// what `extra(number, panel)` adds (number: frame_number, or `numbers[i]` when given: the
+/// frames' numbers where their names do not say them, such as the poses p00, p02 of a poses
+/// CSV). One camera for all frames (fitted to the first and the last frame, or
+/// options.camera), so that the pictures line up. Returns the files written.
 std::vector<std::string> render_frames(const std::vector<std::string>& frames, const Figure& base,
                                        const std::string& pattern, const RenderOptions& options,
-                                       const std::function<void(std::size_t, Panel&)>& extra = {});
+                                       const std::function<void(std::size_t, Panel&)>& extra = {},
+                                       const std::vector<long>& numbers = {});
 
 /// A contact sheet: each picture as a panel captioned with its file name (without extension),
 /// scaled to fit its cell (OpenImageIO). Throws hand::Error naming a picture it cannot read.
