@@ -78,6 +78,18 @@ set_tests_properties(cli.htet PROPERTIES FIXTURES_REQUIRED phantom ENVIRONMENT
 # Command-line tests that read the phantom fixture subject.
 set_tests_properties(cli.hsim cli.hsim_fist PROPERTIES FIXTURES_REQUIRED phantom TIMEOUT 900
   ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share;HAND_FIXTURE_SUBJECT=${HAND_FIXTURE_SUBJECT}")
+# The bad-input catalogue: one test per case_NAME of tests/bad_input/catalogue.sh (README's table).
+set(hand_catalogue ${CMAKE_CURRENT_SOURCE_DIR}/bad_input/catalogue.sh)
+set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${hand_catalogue})
+file(STRINGS ${hand_catalogue} hand_cases REGEX "^case_[a-z0-9_]+\\(\\)")
+foreach(line ${hand_cases})
+  string(REGEX REPLACE "^case_([a-z0-9_]+).*" "\\1" case ${line})
+  add_test(NAME bad_input.${case}
+    COMMAND bash ${hand_catalogue} ${case} ${PROJECT_BINARY_DIR}/bin ${CMAKE_CURRENT_BINARY_DIR}/bad_input/${case}
+            ${PROJECT_SOURCE_DIR})
+  set_tests_properties(bad_input.${case} PROPERTIES FIXTURES_REQUIRED phantom SKIP_RETURN_CODE 77 TIMEOUT 300
+    ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share;HAND_FIXTURE_SUBJECT=${HAND_FIXTURE_SUBJECT}")
+endforeach()
 # 3D Slicer's NRRD and .seg.nrrd against SimpleITK: skipped (exit 77) where it cannot be installed.
 set_tests_properties(cli.slicer PROPERTIES FIXTURES_REQUIRED phantom SKIP_RETURN_CODE 77
   ENVIRONMENT "HAND_SHARE=${PROJECT_SOURCE_DIR}/share;HAND_FIXTURE_SUBJECT=${HAND_FIXTURE_SUBJECT}")

@@ -229,7 +229,7 @@ int run_pose(cli::Tool& tool, const Inputs& in, std::string angles_path, const s
   const rig::Skeleton sk = load_skeleton(in);
   const std::string rp = in.rig_path();
   if (rp.empty()) throw CLI::ValidationError("pose", "give --rig FILE (or --subject DIR)");
-  const rig::Rig rig = rig::load_rig(rp);
+  const rig::Rig rig = rig::load_rig(rp, sk);
   if (angles_path.empty() && !row.empty() && !in.subject.empty())
     angles_path = subject::rig_angles(in.dir()).string();
   rig::Angles q;
@@ -309,7 +309,7 @@ int run_sweep(cli::Tool& tool, const Inputs& in, const std::string& joint, doubl
   const rig::Skeleton sk = load_skeleton(in);
   const std::string rp = in.rig_path();
   if (rp.empty()) throw CLI::ValidationError("sweep", "give --rig FILE (or --subject DIR)");
-  const rig::Rig rig = rig::load_rig(rp);
+  const rig::Rig rig = rig::load_rig(rp, sk);
   rig::Animation a;
   a.frames = rig::sweep_joint(rig, joint, step);
   if (out.empty()) {
@@ -348,7 +348,7 @@ int run_ik(cli::Tool& tool, const Inputs& in, const IkArgs& a) {
   const rig::Skeleton sk = load_skeleton(in);
   const std::string rp = in.rig_path();
   if (rp.empty()) throw CLI::ValidationError("ik", "give --rig FILE (or --subject DIR)");
-  const rig::Rig rig = rig::load_rig(rp);
+  const rig::Rig rig = rig::load_rig(rp, sk);
   const std::vector<TriMesh> meshes = read_meshes(sk, in.mesh_dir(), true);
   const std::vector<rig::FingertipPad> pads = rig::fingertip_pads(sk, rig, vertices_by_name(sk, meshes));
   rig::Animation anim;
@@ -420,7 +420,7 @@ int run_retarget(cli::Tool& tool, const Inputs& in, const RetargetArgs& a) {
   const rig::Skeleton sk = load_skeleton(in);
   const std::string rp = in.rig_path();
   if (rp.empty()) throw CLI::ValidationError("retarget", "give --rig FILE (or --subject DIR)");
-  const rig::Rig rig = rig::load_rig(rp);
+  const rig::Rig rig = rig::load_rig(rp, sk);
   const rig::LeapRecording rec = rig::load_leap(a.leap);
   rig::RetargetOptions o;
   o.fps = a.fps;

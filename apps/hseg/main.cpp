@@ -110,6 +110,7 @@ int main(int argc, char** argv) {
     Volume seeds = io::is_slicer_segmentation_path(seeds_path) ? slicer_seeds(seeds_path, skeleton, mri)
                                                                : io::read_volume(seeds_path);
     seg::check_segmentation_input(mri, seeds, mri_path, seeds_path);
+    seg::check_seed_labels(seeds, skeleton, seeds_path);
 
     std::string stem = out_path;
     for (const char* ext : {".nii.gz", ".nii", ".mha", ".mhd", ".vti", ".nrrd"})

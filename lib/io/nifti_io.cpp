@@ -277,15 +277,20 @@ Volume read_nifti(const std::string& path) {
   if (h.sform_code > 0) {
     affine = to_eigen(nim->sto_xyz);
     which = " (sform)";
-  } else if (h.qform_code > 0) {
-    affine = to_eigen(nim->qto_xyz);
-    which = " (qform)";
   } else {
-    for (int a = 0; a < 3; ++a) {
-      const double d = std::abs(h.pixdim[a + 1]);
-      affine(a, a) = (std::isfinite(d) && d > 0) ? d : 1.0;
+    // qform and the bare pixdim both take the voxel size from pixdim, which nifti1_io would
+    // quietly set to 1 mm where it is 0, negative or NaN: a scan of unknown voxel size.
+    for (int a = 0; a < 3; ++a)
+      if (!std::isfinite(h.pixdim[a + 1]) || h.pixdim[a + 1] <= 0)
+        throw Error(path, "voxel size pixdim[" + std::to_string(a + 1) + "] is " + std::to_string(h.pixdim[a + 1]) +
+                              ", not a positive number (and there is no sform)");
+    if (h.qform_code > 0) {
+      affine = to_eigen(nim->qto_xyz);
+      which = " (qform)";
+    } else {
+      for (int a = 0; a < 3; ++a) affine(a, a) = h.pixdim[a + 1];
+      which = " (pixdim)";
     }
-    which = " (pixdim)";
   }
   if (!affine.allFinite()) throw Error(path, "voxel-to-world matrix" + which + " is not finite");
   v.set_index_to_world(affine, path + which);

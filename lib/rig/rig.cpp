@@ -468,6 +468,16 @@ Rig rig_from_json(const json& j, const std::string& what) {
 
 Rig load_rig(const std::string& path) { return rig_from_json(io::read_json(path), path); }
 
+Rig load_rig(const std::string& path, const Skeleton& skeleton) {
+  Rig rig = load_rig(path);
+  try {
+    (void)forward_kinematics(skeleton, rig, {});
+  } catch (const Error& e) {
+    throw Error(path, std::string(e.what()) + " (rig and skeleton do not match)");
+  }
+  return rig;
+}
+
 void save_rig(const std::string& path, const Rig& rig) {
   json j = rig_to_json(rig);
   rig_from_json(j, path);  // never write a file that load_rig would refuse

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <map>
 #include <numeric>
+#include <set>
 
 #include "hand/core/error.h"
 #include "hand/core/log.h"
@@ -89,6 +90,16 @@ void check_segmentation_input(const Volume& mri, const Volume& seeds, const std:
       throw Error(seeds_name, "seed labels must be non-negative integers");
 }
 
+void check_seed_labels(const Volume& seeds, const rig::Skeleton& skeleton, const std::string& seeds_name) {
+  std::set<int> labels;
+  for (float v : seeds.data)
+    if (v >= 2) labels.insert(static_cast<int>(v));
+  for (int label : labels)
+    if (skeleton.bone_with_label(label) < 0)
+      throw Error(seeds_name, "seed label " + std::to_string(label) + " is not a bone of the skeleton (" +
+                                  skeleton.name + ")");
+}
+
 Volume segment_bones(const Volume& mri, const Volume& seeds, const rig::Skeleton& skeleton,
                      const SegmentOptions& o, SegmentSummary* summary, const PreviousRun* previous,
                      std::vector<BoneProbability>* probabilities) {
@@ -113,9 +124,7 @@ Volume segment_bones(const Volume& mri, const Volume& seeds, const rig::Skeleton
         }
         ++seed_count[l];
       }
-  for (const auto& [label, box] : seed_box)
-    if (skeleton.bone_with_label(label) < 0)
-      throw Error("seeds", "seed label " + std::to_string(label) + " is not a bone of the skeleton");
+  check_seed_labels(seeds, skeleton, "seeds");
 
   auto [lo, hi] = robust_intensity_range(mri);
   S.normalise_lo = lo;

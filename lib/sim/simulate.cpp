@@ -55,11 +55,6 @@ void report_zero_pose(const SimInputs& in) {
 
 // A rig of another subject puts its joint centres away from these bones.
 void check_rig_matches_bones(const SimInputs& in) {
-  try {
-    (void)rig::forward_kinematics(in.skeleton, in.rig, {});
-  } catch (const Error& e) {
-    throw Error(in.rig_path, std::string(e.what()) + " (rig and skeleton do not match)");
-  }
   for (const rig::RigJoint& j : in.rig.joints) {
     if (j.dofs == 0) continue;
     const std::set<int> bones = {in.skeleton.bone_index(j.parent), in.skeleton.bone_index(j.child)};
@@ -99,7 +94,7 @@ SimInputs read_sim_inputs(const std::string& tet_dir, const std::string& rig_pat
   in.tet_dir = tet_dir;
   in.rig_path = rig_path;
   in.skeleton = rig::load_skeleton(skeleton_path);
-  in.rig = rig::load_rig(rig_path);
+  in.rig = rig::load_rig(rig_path, in.skeleton);
   const fs::path dir(tet_dir);
   in.mesh = io::read_tet_mesh((dir / "hand.vtu").string());
   in.inner = io::read_mesh((dir / "inner.ply").string());

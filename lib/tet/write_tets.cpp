@@ -67,7 +67,7 @@ HandTetInputs read_hand_tet_inputs(const std::string& skin, const std::string& b
   in.rig_path = rig_path;
   in.skeleton = skeleton.empty() ? rig::default_skeleton() : rig::load_skeleton(skeleton);
   in.skin = io::read_mesh(skin);
-  in.rig = rig::load_rig(rig_path);
+  in.rig = rig::load_rig(rig_path, in.skeleton);
   if (!fs::is_directory(bones_dir)) throw Error(bones_dir, "no such folder of bone meshes");
   in.bones.resize(in.skeleton.bones.size());
   for (std::size_t b = 0; b < in.skeleton.bones.size(); ++b) {

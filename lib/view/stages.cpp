@@ -287,7 +287,7 @@ StageReport render_stage(const std::string& subject, Stage stage, const std::str
   if (!fs::is_directory(c.dir, ec)) throw Error(subject, "no such subject folder");
   const detail::Path sk = subject::skeleton(c.dir);
   c.skeleton = fs::exists(sk) ? rig::load_skeleton(sk.string()) : rig::default_skeleton();
-  if (fs::exists(subject::rig(c.dir))) c.rig = std::make_unique<rig::Rig>(rig::load_rig(subject::rig(c.dir).string()));
+  if (fs::exists(subject::rig(c.dir))) c.rig = std::make_unique<rig::Rig>(rig::load_rig(subject::rig(c.dir).string(), c.skeleton));
   if (stage == Stage::All) all_stages(c);
   else run(c, stage);
   return report;

@@ -138,6 +138,9 @@ nlohmann::json rig_to_json(const Rig& rig);
 /// numbers, duplicate joint names, DOF names or child bones.
 Rig rig_from_json(const nlohmann::json& j, const std::string& what);
 Rig load_rig(const std::string& path);
+/// load_rig, then checks that the rig drives `skeleton` (a joint for each of its joints, with
+/// the same bones and DOFs); throws hand::Error(path, "... (rig and skeleton do not match)").
+Rig load_rig(const std::string& path, const Skeleton& skeleton);
 /// Validates like rig_from_json first, so that it never writes a file load_rig would refuse.
 void save_rig(const std::string& path, const Rig& rig);
 

@@ -81,6 +81,9 @@ nlohmann::json segmentation_record(const SegmentOptions& options, const SegmentS
 void check_segmentation_input(const Volume& mri, const Volume& seeds, const std::string& mri_name,
                               const std::string& seeds_name);
 
+/// Throws hand::Error(seeds_name, ...) for a seed label (>= 2) that no bone of `skeleton` has.
+void check_seed_labels(const Volume& seeds, const rig::Skeleton& skeleton, const std::string& seeds_name);
+
 /// Sets summary.bones[b].voxels to the voxels of skeleton bone b in `labels` (labels of no
 /// bone are not counted); bones are added, in skeleton order, when summary.bones is empty.
 /// For a label map made another way than segment_bones (the full bone of segment_full).
