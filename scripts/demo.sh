@@ -238,7 +238,8 @@ PY
   mk make-sim-scan.log sim ANIM="scan-$scan"
   for who in sim skinning; do
     "$bin/hinfo" "$subject/$who/scan-$scan/$scan.obj" --distance-to "$subject/truth/skin/$scan.obj" \
-      --no-self-intersections --json > "$out/distance-$who-$scan.json" 2> /dev/null
+      --no-self-intersections --json --quiet > "$out/distance-$who-$scan.json" ||
+      { echo "demo: hinfo --distance-to failed on $subject/$who/scan-$scan/$scan.obj" >&2; exit 1; }
   done
   python3 - "$out" "$scan" "$subject/sim/scan-$scan/frames.csv" "$subject/skinning/scan-$scan/frames.csv" <<'PY'
 import csv, json, sys

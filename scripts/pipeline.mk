@@ -120,9 +120,12 @@ $(SUM):
 
 # ---- Inputs from outside: a clear message when one is missing ----------------------------
 
+# A pose's seeds: ITK-SNAP's seeds/pNN.nii.gz, else 3D Slicer's seeds/pNN.seg.nrrd (as hseg
+# takes them); named as the .nii.gz when neither is there.
+seeds_of = $(firstword $(wildcard $(S)/seeds/$(1).nii.gz $(S)/seeds/$(1).seg.nrrd) $(S)/seeds/$(1).nii.gz)
 # Rules only for the inputs that are missing: a rule for an existing input would let make -B
 # "remake" it, and .DELETE_ON_ERROR then delete it.
-MISSING := $(filter-out $(wildcard $(S)/seeds/*.nii.gz),$(POSES:%=$(S)/seeds/%.nii.gz)) \
+MISSING := $(filter-out $(wildcard $(S)/seeds/*.nii.gz $(S)/seeds/*.seg.nrrd),$(foreach p,$(POSES),$(call seeds_of,$(p)))) \
   $(filter-out $(wildcard $(SKIN)),$(SKIN))
 .PRECIOUS: $(MISSING)
 $(MISSING):
@@ -131,7 +134,8 @@ $(MISSING):
 # ---- Stages ---------------------------------------------------------------------------------
 
 # hseg: the cancellous bones of every pose, the full bones of the neutral pose.
-$(LABELS): $(S)/seg/%-cancellous.nii.gz: $(S)/mri/%.nii.gz $(S)/seeds/%.nii.gz $(SKEL) | $(SUM)
+$(foreach p,$(POSES),$(eval $(S)/seg/$(p)-cancellous.nii.gz: $(call seeds_of,$(p))))
+$(LABELS): $(S)/seg/%-cancellous.nii.gz: $(S)/mri/%.nii.gz $(SKEL) | $(SUM)
 	$(BIN)/hseg --subject $(S) --pose $* $(FLAGS) $(HSEG_FLAGS) --summary $(SUM)/hseg-$*.json
 $(FULL): $(call labels,p00) $(S)/mri/p00.nii.gz $(SKEL) | $(SUM)
 	$(BIN)/hseg --subject $(S) --pose p00 --mode full $(FLAGS) $(HSEG_FLAGS) $(HSEG_FULL_FLAGS) \

@@ -107,7 +107,7 @@ int main(int argc, char** argv) {
       throw CLI::ValidationError("inputs", "give --subject, or --mri, --seeds and --out");
     rig::Skeleton skeleton = skeleton_path.empty() ? rig::default_skeleton() : rig::load_skeleton(skeleton_path);
     Volume mri = io::read_volume(mri_path);
-    Volume seeds = io::is_slicer_segmentation_path(seeds_path) ? slicer_seeds(seeds_path, skeleton, mri)
+    Volume seeds = io::is_slicer_segmentation(seeds_path) ? slicer_seeds(seeds_path, skeleton, mri)
                                                                : io::read_volume(seeds_path);
     seg::check_segmentation_input(mri, seeds, mri_path, seeds_path);
     seg::check_seed_labels(seeds, skeleton, seeds_path);

@@ -279,16 +279,17 @@ Volume read_nifti(const std::string& path) {
     which = " (sform)";
   } else {
     // qform and the bare pixdim both take the voxel size from pixdim, which nifti1_io would
-    // quietly set to 1 mm where it is 0, negative or NaN: a scan of unknown voxel size.
-    for (int a = 0; a < 3; ++a)
-      if (!std::isfinite(h.pixdim[a + 1]) || h.pixdim[a + 1] <= 0)
+    // quietly set to 1 mm where it is 0 or NaN: a scan of unknown voxel size. (Negative
+    // values, ANALYZE's flips, count by their size; axes past dim[0], of a 2D file, are 1 mm.)
+    for (int a = 0; a < std::min<int>(3, h.dim[0]); ++a)
+      if (!std::isfinite(h.pixdim[a + 1]) || h.pixdim[a + 1] == 0)
         throw Error(path, "voxel size pixdim[" + std::to_string(a + 1) + "] is " + std::to_string(h.pixdim[a + 1]) +
-                              ", not a positive number (and there is no sform)");
+                              ", not a voxel size (and there is no sform)");
     if (h.qform_code > 0) {
       affine = to_eigen(nim->qto_xyz);
       which = " (qform)";
     } else {
-      for (int a = 0; a < 3; ++a) affine(a, a) = h.pixdim[a + 1];
+      for (int a = 0; a < 3; ++a) affine(a, a) = a < h.dim[0] ? std::abs(h.pixdim[a + 1]) : 1.0;
       which = " (pixdim)";
     }
   }

@@ -247,6 +247,17 @@ Eigen::Matrix4d parse_geometry(const std::string& path, const Header& h, int dim
       throw Error(path, "NRRD space dimension is '" + *space_dim + "'; only 3 is supported");
   }
   const std::size_t first = dimension == 4 ? 1 : 0;
+  if (dimension == 4 && !h.get({"space directions"})) {
+    // Without space directions only the kinds or a NaN spacing say which axis is the list.
+    const std::vector<std::string> kinds = split_words(h.get({"kinds"}) ? *h.get({"kinds"}) : "");
+    const std::vector<std::string> spacings = split_words(h.get({"spacings"}) ? *h.get({"spacings"}) : "");
+    const bool listed = (!kinds.empty() && to_lower(kinds[0]) != "domain" && to_lower(kinds[0]) != "space" &&
+                         to_lower(kinds[0]) != "time") ||
+                        (!spacings.empty() && to_lower(spacings[0]) == "nan");
+    if (!listed)
+      throw Error(path, "4D NRRD whose first axis is not marked as a list (kinds, a 'none' space direction or a NaN "
+                        "spacing): only a list of volumes along the first axis is supported");
+  }
   if (const std::string* sdir = h.get({"space directions"})) {
     if (!space && !space_dim)
       throw Error(path, "NRRD 'space directions' without a 'space' or 'space dimension' field");
@@ -371,14 +382,18 @@ const char* nrrd_type(Sample s) {
 
 }  // namespace
 
-NrrdLayers read_nrrd_layers(const std::string& path) {
+NrrdLayers read_nrrd_layers(const std::string& path, int max_layers) {
   const std::string bytes = read_binary_file(path);
   const Header h = parse_header(path, bytes);
   const Layout l = parse_layout(path, h);
   const Eigen::Matrix4d A = parse_geometry(path, h, l.dimension);
   Source src;
   locate_data(path, bytes, h, src);
-  const std::vector<float> all = read_samples(path, h, l, src);
+  if (l.layers > max_layers)
+    throw Error(path, "a 4D NRRD of " + std::to_string(l.layers) +
+                          " volumes, where one volume is expected (a segmentation with overlapping segments: "
+                          "give it to hseg as seeds)");
+  std::vector<float> all = read_samples(path, h, l, src);
   NrrdLayers out;
   out.key_values = h.key_values;
   const std::size_t nvox = all.size() / static_cast<std::size_t>(l.layers);
@@ -387,21 +402,22 @@ NrrdLayers read_nrrd_layers(const std::string& path) {
     v.dims = l.dims;
     v.kind = kind_for(l.sample);
     v.set_index_to_world(A, path + " (space directions)");
-    v.data.resize(nvox);
-    for (std::size_t i = 0; i < nvox; ++i) v.data[i] = all[i * static_cast<std::size_t>(l.layers) + static_cast<std::size_t>(k)];
+    if (l.layers == 1) {
+      v.data = std::move(all);  // one copy of the voxels, not two
+    } else {
+      v.data.resize(nvox);
+      for (std::size_t i = 0; i < nvox; ++i) v.data[i] = all[i * static_cast<std::size_t>(l.layers) + static_cast<std::size_t>(k)];
+    }
     out.layers.push_back(std::move(v));
   }
   return out;
 }
 
-Volume read_nrrd(const std::string& path) {
-  NrrdLayers n = read_nrrd_layers(path);
-  if (n.layers.size() != 1)
-    throw Error(path, "a 4D NRRD of " + std::to_string(n.layers.size()) +
-                          " volumes, where one volume is expected (a segmentation with overlapping segments: "
-                          "give it as seeds, as a .seg.nrrd)");
-  return std::move(n.layers[0]);
+std::map<std::string, std::string> read_nrrd_key_values(const std::string& path) {
+  return parse_header(path, read_binary_file(path)).key_values;
 }
+
+Volume read_nrrd(const std::string& path) { return std::move(read_nrrd_layers(path, 1).layers[0]); }
 
 void write_nrrd(const std::string& path, const Volume& volume) {
   const Sample sample = storage_sample(path, volume);

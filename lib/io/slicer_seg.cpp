@@ -6,6 +6,7 @@
 #include <string>
 
 #include "hand/core/error.h"
+#include "hand/io/output.h"
 #include "hand/io/volume_io.h"
 #include "volume_formats.h"
 
@@ -28,9 +29,11 @@ int integer_field(const std::string& path, const std::string& text, const std::s
 
 }  // namespace
 
-bool is_slicer_segmentation_path(const std::string& path) {
-  const std::string lower = detail::to_lower(path);
-  return lower.size() >= 9 && lower.compare(lower.size() - 9, 9, ".seg.nrrd") == 0;
+bool is_slicer_segmentation(const std::string& path) {
+  const std::string ext = extension(path);
+  if (ext != ".nrrd" && ext != ".nhdr") return false;
+  const std::map<std::string, std::string> kv = detail::read_nrrd_key_values(path);
+  return segment_field(kv, 0, "Name") || segment_field(kv, 0, "ID");
 }
 
 SlicerSegmentation read_slicer_segmentation(const std::string& path) {

@@ -28,7 +28,10 @@ struct NrrdLayers {
   std::vector<Volume> layers;
   std::map<std::string, std::string> key_values;
 };
-NrrdLayers read_nrrd_layers(const std::string& path);
+/// Throws hand::Error before reading the data when the file holds more than `max_layers`.
+NrrdLayers read_nrrd_layers(const std::string& path, int max_layers = 256);
+/// The key/value pairs of a NRRD header ("key:=value" lines), without reading its data.
+std::map<std::string, std::string> read_nrrd_key_values(const std::string& path);
 void write_nrrd(const std::string& path, const Volume& volume);
 Volume read_stack(const std::string& path, const VolumeReadOptions& options);
 

@@ -44,7 +44,8 @@ Eigen::Vector3i grid_offset(const Volume& layer, const Volume& mri, const std::s
   const double direction = (layer.direction - mri.direction).cwiseAbs().maxCoeff();
   const Eigen::Vector3d at = mri.continuous_index(layer.origin);
   const Eigen::Vector3d whole = at.array().round();
-  if (spacing > 1e-4 || direction > 1e-4 || (at - whole).cwiseAbs().maxCoeff() > 1e-3)
+  if (!at.allFinite() || whole.cwiseAbs().maxCoeff() > (1 << 30) || spacing > 1e-4 || direction > 1e-4 ||
+      (at - whole).cwiseAbs().maxCoeff() > 1e-3)
     throw Error(path, "not on the scan's voxel grid (spacing, directions or origin differ: save the segmentation "
                       "with the scan as its reference geometry in Slicer)");
   return whole.cast<int>();

@@ -47,8 +47,9 @@ Sequence frame_files(const std::string& tool, const std::string& name, const Pat
         try {
           frame = std::stol(row[f]);
         } catch (const std::exception&) {
-          throw Error(listed.string(), "frame '" + row[f] + "' is not a number");
+          frame = -1;
         }
+        if (frame < 0) throw Error(listed.string(), "frame '" + row[f] + "' is not a frame number (0, 1, ...)");
         s.frames.push_back((folder / (row[n] + ".obj")).string());
         s.numbers.push_back(frame);
       }

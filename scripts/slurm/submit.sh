@@ -7,7 +7,7 @@
 #      chunk into its own folder), then a job that collects the chunks into sim/NAME/ and runs
 #      hskin,
 #   6. the pictures of every stage and animation and their contact sheet (hview, when it is
-#      built in --bin; --no-pictures leaves them out),
+#      built in --bin; --no-pictures leaves them out, as where the nodes lack xvfb-run),
 #   7. a final job (afterany: it runs whatever happened) that checks that every expected output
 #      exists (the pictures included), and fails otherwise.
 # Each job runs `make` on scripts/pipeline.mk for its step, so the commands, options and
@@ -19,7 +19,8 @@
 #
 # Logs: SUBJECT/slurm/logs/JOBNAME-JOBID[_TASK].out, one per job and array task; the job ids
 # and names: SUBJECT/slurm/jobs.txt. Tool options come from the environment, as for Make
-# (FLAGS, HSEG_FLAGS, HSURF_FLAGS, HREG_FLAGS, HRIG_FLAGS, HTET_FLAGS, HSIM_FLAGS, HSKIN_FLAGS):
+# (FLAGS, HSEG_FLAGS, HSURF_FLAGS, HREG_FLAGS, HRIG_FLAGS, HTET_FLAGS, HSIM_FLAGS, HSKIN_FLAGS,
+# HVIEW_FLAGS):
 # sbatch passes it to the jobs. Every job is submitted with --kill-on-invalid-dep=yes, so a
 # failed step cancels what depends on it (the final check still runs and says what is missing).
 # --wait blocks until the final check and exits 0 when it passed, 3 when it failed or did not
@@ -147,7 +148,7 @@ else
   views=("HVIEW=")
   [ "$pictures" = 0 ] || echo "submit.sh: $bin/hview: not built, so no pictures job" >&2
 fi
-submit check "afterany:$after" "" -- "ANIM=${anims[*]}" "${views[@]}" check
+submit check "afterany:$after" "" -- "ANIM=${anims[*]}" ${views[@]+"${views[@]}"} check
 check="$job"
 echo "submit.sh: $subject: ${#pose_list[@]} poses (${pose_list[*]})${anims[*]:+, animations ${anims[*]} in chunks of $chunk frames}; final check: job $check; logs in $subject/slurm/logs/"
 [ "$wait" = 1 ] && [ "$dry" = 0 ] || exit 0

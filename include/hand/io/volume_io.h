@@ -56,8 +56,10 @@ struct SlicerSegmentation {
   std::vector<Segment> segments;
 };
 
-/// True when the path ends in .seg.nrrd (any case).
-bool is_slicer_segmentation_path(const std::string& path);
+/// True for a NRRD file (.nrrd, .seg.nrrd, .nhdr) whose header names segments as 3D Slicer
+/// does (Segment0_Name or Segment0_ID): Slicer's label values are its own, not bone ids.
+/// Reads only the header; throws hand::Error for an unreadable NRRD.
+bool is_slicer_segmentation(const std::string& path);
 /// Reads a .seg.nrrd. Files of Slicer before 4.11, without _Layer and _LabelValue, hold one
 /// segment per layer with the value 1. Throws hand::Error naming the file: not NRRD, no
 /// segments, a segment's layer out of range, a label that is not a positive integer.

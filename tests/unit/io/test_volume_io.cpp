@@ -703,11 +703,23 @@ TEST(NrrdIo, FourDimensionalListIsReadAsLayers) {
   EXPECT_LT((s.layers[1].world(1, 1, 1) - Eigen::Vector3d(-1.5, -2.5, 5)).norm(), 1e-12);
   ASSERT_EQ(s.segments.size(), 1u);
   EXPECT_EQ(s.segments[0].name, "mc1");
-  // A 4D file whose first axis is spatial is not a list of volumes.
+  // A segmentation saved as plain .nrrd is still known by its segments.
+  test::write_bytes(dir / "l.nrrd", head + std::string(values.begin(), values.end()));
+  EXPECT_TRUE(io::is_slicer_segmentation(dir / "l.nrrd"));
+  io::write_volume(dir / "plain.nrrd", random_labels(5));
+  EXPECT_FALSE(io::is_slicer_segmentation(dir / "plain.nrrd"));
+  // A 4D file whose first axis is spatial is not a list of volumes, nor one without space
+  // directions whose kinds do not mark the first axis as a list (time last, say).
   std::string spatial = head;
   spatial.replace(spatial.find("none"), 4, "(1,0,0)");
   test::write_bytes(dir / "s.nrrd", spatial + std::string(values.begin(), values.end()));
   EXPECT_THROW(io::read_slicer_segmentation(dir / "s.nrrd"), Error);
+  test::write_bytes(dir / "t.nrrd", "NRRD0004\ntype: uint8\ndimension: 4\nsizes: 2 2 2 2\nkinds: domain domain domain time\n"
+                                    "spacings: 1 1 2 nan\nencoding: raw\n\n" + std::string(values.begin(), values.end()));
+  EXPECT_THROW(io::read_slicer_segmentation(dir / "t.nrrd"), Error);
+  test::write_bytes(dir / "k.nrrd", "NRRD0004\ntype: uint8\ndimension: 4\nsizes: 2 2 2 2\nkinds: list domain domain domain\n"
+                                    "encoding: raw\nSegment0_Name:=mc1\n\n" + std::string(values.begin(), values.end()));
+  EXPECT_EQ(io::read_slicer_segmentation(dir / "k.nrrd").layers.size(), 2u);
 }
 
 // ============================== slice stacks ==============================
