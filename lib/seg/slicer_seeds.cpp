@@ -56,9 +56,10 @@ Eigen::Vector3i grid_offset(const Volume& layer, const Volume& mri, const std::s
 Volume seeds_from_slicer(const io::SlicerSegmentation& seg, const rig::Skeleton& skeleton, const Volume& mri,
                          const std::string& path, SlicerSeedReport* report) {
   const std::vector<int> labels = segment_labels(seg, skeleton, path);
-  Volume seeds = mri;
+  Volume seeds(mri.dims, mri.spacing, 0.f);  // the scan's grid, not a copy of its voxels
+  seeds.origin = mri.origin;
+  seeds.direction = mri.direction;
   seeds.kind = VoxelKind::Label;
-  std::fill(seeds.data.begin(), seeds.data.end(), 0.f);
   std::vector<char> conflict(seeds.size(), 0);
   SlicerSeedReport r;
   for (std::size_t L = 0; L < seg.layers.size(); ++L) {

@@ -38,6 +38,11 @@ bad() {
   exit "$failed"
 }
 
+# FILE, which hinfo must refuse: exit 2 and a message naming FILE (and holding WORDS, if given).
+unreadable() {  # FILE [WORDS]
+  bad 2 "${2:-$1}" -- "$BIN/hinfo" "$1"
+}
+
 # A NIfTI-1 header and data written by python (numbers as given, so that any of them can be bad).
 nifti() {  # FILE DIMX DIMY DIMZ DX DY DZ [VOX_OFFSET]
   python3 - "$@" <<'PY'
@@ -72,37 +77,37 @@ PY
 case_volume_empty() {
   #: hinfo | an empty volume file (0 bytes)
   : > scan.nii.gz
-  bad 2 "scan.nii.gz" -- "$BIN/hinfo" scan.nii.gz
+  unreadable scan.nii.gz
 }
 case_volume_truncated() {
   #: hinfo | a gzip-compressed scan cut short
   head -c 20000 "$S/mri/p00.nii.gz" > scan.nii.gz
-  bad 2 "scan.nii.gz" -- "$BIN/hinfo" scan.nii.gz
+  unreadable scan.nii.gz
 }
 case_volume_wrong_magic() {
   #: hinfo | a file named .nii that is not NIfTI (a PNG's bytes)
   printf '\x89PNG\r\n\x1a\n%0400d' 0 > scan.nii
-  bad 2 "scan.nii" -- "$BIN/hinfo" scan.nii
+  unreadable scan.nii
 }
 case_volume_gzip_named_nii() {
   #: hinfo | a gzip-compressed NIfTI named .nii
   cp "$S/mri/p00.nii.gz" scan.nii
-  bad 2 "rename it to .nii.gz" -- "$BIN/hinfo" scan.nii
+  unreadable scan.nii "rename it to .nii.gz"
 }
 case_volume_dims_zero() {
   #: hinfo | a NIfTI header with a dimension of 0
   nifti scan.nii 10 0 10 1 1 1
-  bad 2 "scan.nii" -- "$BIN/hinfo" scan.nii
+  unreadable scan.nii
 }
 case_volume_dims_negative() {
   #: hinfo | a NIfTI header with a negative dimension
   nifti scan.nii 10 -4 10 1 1 1
-  bad 2 "scan.nii" -- "$BIN/hinfo" scan.nii
+  unreadable scan.nii
 }
 case_volume_huge_header() {
   #: hinfo | a header that claims 10^12 voxels in a 1 kB file (no allocation is tried)
   nifti scan.nii 10000 10000 10000 1 1 1
-  bad 2 "scan.nii" -- "$BIN/hinfo" scan.nii
+  unreadable scan.nii
 }
 case_volume_spacing_zero() {
   #: hseg | a scan with a voxel spacing of 0 (and no sform)
@@ -122,12 +127,12 @@ case_volume_unknown_format() {
 case_nrrd_truncated() {
   #: hinfo | a NRRD whose data is shorter than its sizes
   printf 'NRRD0004\ntype: float\ndimension: 3\nsizes: 20 20 20\nendian: little\nencoding: raw\n\n%032d' 0 > scan.nrrd
-  bad 2 "truncated" -- "$BIN/hinfo" scan.nrrd
+  unreadable scan.nrrd "truncated"
 }
 case_mha_bad_dims() {
   #: hinfo | a MetaImage with a DimSize that is not three positive numbers
   printf 'ObjectType = Image\nNDims = 3\nDimSize = 10 -3 x\nElementType = MET_UCHAR\nElementDataFile = LOCAL\n%030d' 0 > scan.mha
-  bad 2 "DimSize" -- "$BIN/hinfo" scan.mha
+  unreadable scan.mha "DimSize"
 }
 
 # ---- seeds ---------------------------------------------------------------------------------
@@ -159,12 +164,12 @@ case_seeds_slicer_unknown_segment() {
 case_skeleton_cycle() {
   #: hinfo | a skeleton whose joints make a cycle
   skeleton sk.json 'j = s["joints"]; j[0]["parent"], j[0]["child"] = j[1]["child"], j[1]["parent"]'
-  bad 2 "sk.json" -- "$BIN/hinfo" sk.json
+  unreadable sk.json
 }
 case_skeleton_two_roots() {
   #: hinfo | a skeleton with two root bones (a bone no joint reaches)
   skeleton sk.json 's["bones"].append({"name": "sesamoid", "label": 40})'
-  bad 2 "sk.json" -- "$BIN/hinfo" sk.json
+  unreadable sk.json
 }
 case_skeleton_duplicate_label() {
   #: hseg | a skeleton in which two bones share a label id
@@ -197,7 +202,7 @@ p = next(iter(t["poses"].values())); b = next(iter(p.values()))
 b["rotation"] = [2, 0, 0, 0]
 json.dump(t, open(sys.argv[2], "w"))
 PY
-  bad 2 "transforms.json" -- "$BIN/hinfo" transforms.json
+  unreadable transforms.json
 }
 case_transforms_nan() {
   #: hinfo | transforms.json with a NaN translation (as Python's json writes it: not JSON)
@@ -208,7 +213,7 @@ i = text.index('"translation"')
 j = text.index("[", i)
 open(sys.argv[2], "w").write(text[:j + 1] + "NaN, " + text[text.index(",", j) + 1:])
 PY
-  bad 2 "transforms.json" -- "$BIN/hinfo" transforms.json
+  unreadable transforms.json
 }
 
 # ---- animations ------------------------------------------------------------------------------
@@ -263,27 +268,27 @@ case_leap_not_json() {
 case_mesh_nan_vertex() {
   #: hinfo | an OBJ with a NaN vertex coordinate
   printf 'v 0 0 0\nv 1 0 0\nv 0 nan 0\nf 1 2 3\n' > m.obj
-  bad 2 "m.obj" -- "$BIN/hinfo" m.obj
+  unreadable m.obj
 }
 case_mesh_index_out_of_range() {
   #: hinfo | an OBJ face with a vertex index past the vertices
   printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 7\n' > m.obj
-  bad 2 "m.obj" -- "$BIN/hinfo" m.obj
+  unreadable m.obj
 }
 case_mesh_empty() {
   #: hinfo | an empty OBJ
   : > m.obj
-  bad 2 "m.obj" -- "$BIN/hinfo" m.obj
+  unreadable m.obj
 }
 case_mesh_ply_truncated() {
   #: hinfo | a binary PLY cut short
   printf 'ply\nformat binary_little_endian 1.0\nelement vertex 100\nproperty float x\nproperty float y\nproperty float z\nelement face 10\nproperty list uchar int vertex_indices\nend_header\n\001\002' > m.ply
-  bad 2 "m.ply" -- "$BIN/hinfo" m.ply
+  unreadable m.ply
 }
 case_mesh_stl_truncated() {
   #: hinfo | a binary STL that claims more triangles than it holds
   python3 -c 'import struct, sys; open("m.stl", "wb").write(b"\0" * 80 + struct.pack("<I", 1000) + b"\0" * 100)'
-  bad 2 "m.stl" -- "$BIN/hinfo" m.stl
+  unreadable m.stl
 }
 case_bone_mesh_open() {
   #: htet | a bone mesh with a hole (not closed)
@@ -311,17 +316,17 @@ case_tetgen_index_out_of_range() {
   #: hinfo | a TetGen .ele with a vertex index past the .node's vertices
   printf '4 3 0 0\n0 0 0 0\n1 1 0 0\n2 0 1 0\n3 0 0 1\n' > t.node
   printf '1 4 0\n0 0 1 2 9\n' > t.ele
-  bad 2 "t.ele" -- "$BIN/hinfo" t.node
+  unreadable t.node "t.ele"
 }
 case_vtu_corrupt() {
   #: hinfo | a .vtu tet mesh that is not VTK XML
   echo 'not a VTK file' > t.vtu
-  bad 2 "t.vtu" -- "$BIN/hinfo" t.vtu
+  unreadable t.vtu
 }
 case_msh_bad() {
   #: hinfo | a Gmsh .msh whose element refers to a missing node
   printf '$MeshFormat\n2.2 0 8\n$EndMeshFormat\n$Nodes\n1\n1 0 0 0\n$EndNodes\n$Elements\n1\n1 4 0 1 2 3 4\n$EndElements\n' > t.msh
-  bad 2 "t.msh" -- "$BIN/hinfo" t.msh
+  unreadable t.msh
 }
 case_materials_negative_modulus() {
   #: htet | a materials JSON with a negative Young's modulus
